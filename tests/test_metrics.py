@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from scipy.optimize import brentq
 
-import twin.metrics
+import twin.metrics.contour
 from twin.errors import TwinError
 from twin.metrics import (
     circle_metrics,
@@ -145,7 +145,7 @@ def test_polyline_distance_is_chunked_without_changing_results(monkeypatch):
     rng = np.random.default_rng(4)
     pts, vertices = rng.uniform(-1, 1, (1000, 2)), rng.uniform(-1, 1, (5, 2))
     whole = contour_error_polyline(pts, vertices)
-    monkeypatch.setattr(twin.metrics, "_CHUNK_ELEMENTS", 7)
+    monkeypatch.setattr(twin.metrics.contour, "_CHUNK_ELEMENTS", 7)
     np.testing.assert_array_equal(contour_error_polyline(pts, vertices), whole)
 
 
@@ -401,8 +401,13 @@ def test_metrics_are_translation_invariant():
 
 
 def test_docstring_examples_run():
-    result = doctest.testmod(twin.metrics)
-    assert result.attempted >= 3 and result.failed == 0
+    import twin.metrics.circle
+    import twin.metrics.step
+    import twin.metrics.tracking
+
+    results = [doctest.testmod(m) for m in (twin.metrics.circle, twin.metrics.contour, twin.metrics.step,
+                                            twin.metrics.tracking)]
+    assert sum(r.attempted for r in results) >= 3 and all(r.failed == 0 for r in results)
 
 
 # --- properties ------------------------------------------------------------------------------
