@@ -229,7 +229,7 @@ def analyse(png: bytes, runs: dict[str, tuple[tuple[int, int, int], bool]]) -> t
     """Check a screenshot; return (passed, findings, image as (H, W, 3) uint8)."""
     from PIL import Image
 
-    from twin import recording
+    from twin import recording_gantry
 
     img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"))
     findings: list[str] = []
@@ -254,8 +254,8 @@ def analyse(png: bytes, runs: dict[str, tuple[tuple[int, int, int], bool]]) -> t
             seen = count >= 30
             ok &= seen
             findings.append(f"{region}: {name} colour {rgb}: {count} px {'ok' if seen else 'MISSING'}")
-    carriage = int(_near(thirds["right (3-D, commands)"], recording._X_CARRIAGE_COLOR, 30).sum())
-    base = int(_near(thirds["right (3-D, commands)"], recording._BASE_COLOR, 20).sum())
+    carriage = int(_near(thirds["right (3-D, commands)"], recording_gantry._X_CARRIAGE_COLOR, 30).sum())
+    base = int(_near(thirds["right (3-D, commands)"], recording_gantry._BASE_COLOR, 20).sum())
     seen3d = carriage + base >= 200
     ok &= seen3d
     findings.append(f"right: 3-D gantry base/carriage colours: {base}/{carriage} px {'ok' if seen3d else 'MISSING'}")
