@@ -443,9 +443,9 @@ def _journal_rows(path: Path) -> int:
         return 0
 
 
-def _start_sweep(out: Path, coulomb: str) -> subprocess.Popen:
+def _start_sweep(out: Path, coulomb: str, size_mm: str = "2") -> subprocess.Popen:
     cmd = [sys.executable, "-m", "twin", "sweep", "--coulomb-n", coulomb, "--controller", "pole-placement",
-           "--size-mm", "2", "--workers", "1", "--out", str(out), "--quiet", "--no-plots", "--no-rrd", "--json"]
+           "--size-mm", size_mm, "--workers", "1", "--out", str(out), "--quiet", "--no-plots", "--no-rrd", "--json"]
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=out.parent)
 
 
@@ -461,41 +461,44 @@ def _wait_for_rows(proc: subprocess.Popen, journal: Path, n: int, timeout_s: flo
 
 @pytest.mark.slow
 def test_killed_and_interrupted_sweeps_lose_nothing_and_a_rerun_completes_them(tmp_path, run_cli):
-    coulomb = ",".join(str(v) for v in range(16))
+    # Ten points of about 0.3 s each (circles of 10 mm): the sweep cannot end before the signal, even when the
+    # test process waits for the CPU a while (it was seen to, under heavy load, with sixteen 2 mm points).
+    n = 10
+    coulomb = ",".join(str(v) for v in range(n))
     out = tmp_path / "k.parquet"
     journal = tmp_path / "k.parquet.sqlite"
 
-    proc = _start_sweep(out, coulomb)  # Ctrl-C: exit 130, a table with every finished row
+    proc = _start_sweep(out, coulomb, "10")  # Ctrl-C: exit 130, a table with every finished row
     _wait_for_rows(proc, journal, 2)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert b"run the same command again to finish it" in err
     after_int = sw.read_table(out)
-    assert 2 <= len(after_int) == _journal_rows(journal) < 16
+    assert 2 <= len(after_int) == _journal_rows(journal) < n
 
-    proc = _start_sweep(out, coulomb)  # SIGKILL: no chance to clean up
+    proc = _start_sweep(out, coulomb, "10")  # SIGKILL: no chance to clean up
     _wait_for_rows(proc, journal, len(after_int) + 2)
     os.kill(proc.pid, signal.SIGKILL)
     proc.communicate(timeout=60)
     killed_at = _journal_rows(journal)
-    assert killed_at < 16, "the sweep finished before the kill"
+    assert killed_at < n, "the sweep finished before the kill"
     table = sw.read_table(out)  # still a complete, readable file (perhaps a second behind the journal)
     assert len(after_int) <= len(table) <= killed_at
 
-    code, stdout, err = run_cli("sweep", "--coulomb-n", coulomb, "--controller", "pole-placement", "--size-mm", "2",
+    code, stdout, err = run_cli("sweep", "--coulomb-n", coulomb, "--controller", "pole-placement", "--size-mm", "10",
                                 "--workers", "0", "--out", out, "--quiet", "--no-plots", "--no-rrd", "--json")
     assert code == 0, err
     result = json.loads(stdout)
-    assert (result["ran"], result["skipped"]) == (16 - killed_at, killed_at)
+    assert (result["ran"], result["skipped"]) == (n - killed_at, killed_at)
     rows = sw.read_table(out)
-    assert [r["index"] for r in rows] == list(range(16))
-    assert len({r["point_id"] for r in rows}) == 16
-    assert [r["x_coulomb_n"] for r in rows] == [float(v) for v in range(16)]
-    assert _journal_rows(journal) == 16
+    assert [r["index"] for r in rows] == list(range(n))
+    assert len({r["point_id"] for r in rows}) == n
+    assert [r["x_coulomb_n"] for r in rows] == [float(v) for v in range(n)]
+    assert _journal_rows(journal) == n
 
     # The pieces computed in three processes equal one uninterrupted run.
-    code, stdout, err = run_cli("sweep", "--coulomb-n", coulomb, "--controller", "pole-placement", "--size-mm", "2",
+    code, stdout, err = run_cli("sweep", "--coulomb-n", coulomb, "--controller", "pole-placement", "--size-mm", "10",
                                 "--workers", "0", "--out", tmp_path / "ref.parquet", "--quiet", "--no-plots", "--no-rrd",
                                 "--json")
     assert code == 0, err

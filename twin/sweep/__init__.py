@@ -79,6 +79,7 @@ from twin.sweep.spec import (
     spec_from_mapping,
 )
 from twin.sweep.store import SweepStore, check_files
+from twin.sweep.study import DEFAULT_OUT, SweepOutcome, friction_sweep, spec_from_sources
 from twin.sweep.table import REQUIRED, read_table, table_format, write_table
 from twin.sweep.worker import (
     COLUMN_NAMES,
@@ -134,6 +135,10 @@ __all__ = [
     "interrupts",
     "run_points",
     "run_sweep",
+    "friction_sweep",
+    "SweepOutcome",
+    "spec_from_sources",
+    "DEFAULT_OUT",
     "sweep_outputs",
     "check_files",
     "read_table",

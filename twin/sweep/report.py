@@ -69,9 +69,13 @@ def summary_text(rows: Sequence[Mapping[str, Any]], spec: SweepSpec) -> str:
 
 
 class Progress:
-    """A progress bar on a stream (stderr): redrawn in place on a terminal, a line per 10 % otherwise."""
+    """A progress bar on a stream (stderr): redrawn in place on a terminal, a line per 10 % otherwise.
 
-    def __init__(self, stream=None, *, enabled: bool = True, width: int = 30):
+    ``label`` starts the line (``twin sweep``; another study names itself).
+    """
+
+    def __init__(self, stream=None, *, enabled: bool = True, width: int = 30, label: str = "twin sweep"):
+        self.label = label
         self.stream = stream if stream is not None else sys.stderr
         self.enabled = enabled
         self.width = width
@@ -90,7 +94,7 @@ class Progress:
         eta = elapsed / ran * (total - done) if ran > 0 else float("nan")
         frac = done / total
         fill = int(round(frac * self.width))
-        text = (f"twin sweep [{'#' * fill}{'.' * (self.width - fill)}] {done}/{total} points, "
+        text = (f"{self.label} [{'#' * fill}{'.' * (self.width - fill)}] {done}/{total} points, "
                 f"{elapsed:.0f} s" + (f", about {eta:.0f} s left" if math.isfinite(eta) and done < total else ""))
         try:  # a progress bar on a full or closed stderr must not stop the sweep
             if self.tty:
