@@ -542,6 +542,24 @@ def test_sweep_cli_reads_the_experiment_file_and_flags_override_it(run_cli, tmp_
     assert res["plots"] == [] and res["rrd"] is None and len(sw.read_table(tmp_path / "e.csv")) == 3
 
 
+def test_the_library_call_is_what_the_cli_prints(run_cli, tmp_path):
+    spec = sw.spec_from_sources(None, {"controller": ["pole-placement"], "size_mm": [2]}, {"x.coulomb_n": [0, 8]})
+    outcome = sw.friction_sweep(spec, GantryParams(), tmp_path / "lib.csv", plots=False, rrd=False, workers=0)
+    assert (len(outcome.result.rows), outcome.result.ran, outcome.failed, outcome.rrd) == (2, 2, 0, None)
+    assert [r["x_coulomb_n"] for r in outcome.result.rows] == [0.0, 8.0]
+    code, stdout, err = run_cli("sweep", "--x-coulomb-n", "0,8", "--controller", "pole-placement", "--size-mm", "2",
+                                "--workers", "0", "--out", tmp_path / "cli.csv", "--quiet", "--no-plots", "--no-rrd",
+                                "--json")
+    assert code == 0, err
+    cli = json.loads(stdout)
+    assert cli["sweep_id"] == outcome.to_dict()["sweep_id"]
+    for mine, theirs in zip(outcome.result.rows, cli["rows"]):  # the same physics, to the last digit
+        assert {k: v for k, v in mine.items() if k != "wall_s"} == {k: v for k, v in theirs.items() if k != "wall_s"}
+    assert outcome.text().splitlines()[0].startswith(f"Friction sweep {outcome.result.sweep_id}: 2 points (2 run now")
+    with pytest.raises(TwinError, match="unknown friction dimension 'z.coulomb_n'"):
+        sw.spec_from_sources(None, None, {"z.coulomb_n": [1]})
+
+
 @pytest.mark.parametrize("argv, message", [
     (["--controller", "pid"], r"unknown controller 'pid' in the sweep; expected one of"),
     (["--coulomb-n", "1,a"], r"argument --coulomb-n: expected comma-separated numbers; got '1,a'"),
