@@ -139,8 +139,11 @@ class SweepContext:
 _PATHS: dict[tuple, Any] = {}
 
 
-def _build(params, kind: str, size_mm: float, feed_mm_s: float, accel_mm_s2: float):
-    """A named path, or a part program's planned reference (``gcode:<planner>:<file>``; size and feed are the program's)."""
+def build_named_path(params, kind: str, size_mm: float, feed_mm_s: float, accel_mm_s2: float):
+    """A named path, or a part program's planned reference (``gcode:<planner>:<file>``; size and feed are the program's).
+
+    The one place a study's path name becomes a :class:`~twin.paths.Reference` (sweeps and sensitivity studies).
+    """
     from twin.api import build_path
     from twin.gcode.program import is_sweep_program, sweep_program_path
 
@@ -156,13 +159,32 @@ def _path_for(ctx: SweepContext, point: SweepPoint):
     if path is None:
         if len(_PATHS) > 64:
             _PATHS.clear()
-        path = _PATHS[key] = _build(ctx.params, point.path, point.size_mm, point.feed_mm_s, point.accel_mm_s2)
+        path = _PATHS[key] = build_named_path(ctx.params, point.path, point.size_mm, point.feed_mm_s,
+                                              point.accel_mm_s2)
     return path
 
 
 def _start_angle_deg(path) -> float:
     d = np.asarray(path.start_xy_m, float) - np.asarray(path.center_xy_m, float)
     return math.degrees(math.atan2(d[1], d[0])) % 360.0
+
+
+def reversal_spikes_um(path, spikes) -> tuple[dict[float, float | None], float | None]:
+    """A circle's reversal spikes in µm: per crossing angle, and the largest over the crossings passed at speed.
+
+    per_angle, at_speed = reversal_spikes_um(path, twin.metrics.reversal_spikes(path, xy))
+
+    The crossing at the start angle is left out of ``at_speed``: its window
+    holds the break-away from rest, not an axis reversal at feed.
+    """
+    start = _start_angle_deg(path)
+    per_angle: dict[float, float | None] = {}
+    at_speed = []
+    for ang, s in zip(spikes["angles_deg"], spikes["spikes_m"]):
+        per_angle[ang] = None if s is None else s * 1e6
+        if s is not None and abs((ang - start + 180.0) % 360.0 - 180.0) > 1.0:
+            at_speed.append(s * 1e6)
+    return per_angle, (max(at_speed) if at_speed else None)
 
 
 def _f(v) -> float | None:
@@ -235,13 +257,10 @@ def run_point(ctx: SweepContext, point: SweepPoint) -> dict[str, Any]:
     spikes = m.get("reversal_spikes")
     if spikes is not None:
         row["reversal_spike_max_um"] = None if spikes["max_spike_m"] is None else spikes["max_spike_m"] * 1e6
-        start = _start_angle_deg(path)
-        at_speed = []
-        for ang, s in zip(spikes["angles_deg"], spikes["spikes_m"]):
-            row[f"reversal_spike_{ang:g}_um"] = None if s is None else s * 1e6
-            if s is not None and abs((ang - start + 180.0) % 360.0 - 180.0) > 1.0:
-                at_speed.append(s * 1e6)
-        row["reversal_spike_at_speed_um"] = max(at_speed) if at_speed else None
+        per_angle, at_speed = reversal_spikes_um(path, spikes)
+        for ang, s in per_angle.items():
+            row[f"reversal_spike_{ang:g}_um"] = s
+        row["reversal_spike_at_speed_um"] = at_speed
     row["wall_s"] = time.perf_counter() - t0
     return row
 
@@ -279,7 +298,7 @@ def prepare_context(spec: SweepSpec, params, designs) -> SweepContext:
     """Check every point's machine and path before any work; return the workers' context."""
     for kind in spec.path:
         for size in spec.size_mm:
-            _build(params, kind, size, spec.feed_mm_s, spec.accel_mm_s2)
+            build_named_path(params, kind, size, spec.feed_mm_s, spec.accel_mm_s2)
     seen: set[tuple] = set()
     for p in spec.points():  # every friction combination must give a valid machine
         if p.friction not in seen:
