@@ -112,7 +112,8 @@ def test_morris_on_a_linear_function_gives_each_coefficient_times_its_range():
     study = Study(parameters=params, method="morris", n=12, controller=("f",), kpi=("y",), seed=5)
     design = make_design(study)
     points = study_points(study, design)
-    (a,), _, warnings = analyse(study, design, points, _rows_of(study, design, points, lambda a_, b_, _d: 3 * a_ - 0.5 * b_))
+    rows = _rows_of(study, design, points, lambda a_, b_, _d: 3 * a_ - 0.5 * b_)
+    (a,), _, warnings = analyse(study, design, points, rows)
     assert a.index("a").mu_star == pytest.approx(6.0) and a.index("a").mu == pytest.approx(6.0)
     assert a.index("b").mu_star == pytest.approx(2.0) and a.index("b").mu == pytest.approx(-2.0)
     assert a.index("a").sigma == pytest.approx(0.0, abs=1e-9)
@@ -239,7 +240,8 @@ def test_a_range_that_makes_an_invalid_machine_is_refused_before_any_run():
     ({"param": {"coulomb_n": "0:30"}, "controller": ["pid"]}, r"unknown controller 'pid' in the study"),
     ({"param": {"coulomb_n": "0:30"}, "method": "morris", "second_order": True},
      r"second_order needs method sobol"),
-    ({"param": {"coulomb_n": "0:30"}, "n": 65536}, r"the study has 524288 runs \(262144 samples x 2 controllers/compensations\); expected at most 100000"),
+    ({"param": {"coulomb_n": "0:30"}, "n": 65536},
+     r"the study has 524288 runs \(262144 samples x 2 controllers/compensations\); expected at most 100000"),
 ])
 def test_ill_defined_studies_are_refused_in_one_sentence(data, message):
     with pytest.raises(StudyError, match=message):

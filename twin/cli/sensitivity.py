@@ -35,7 +35,7 @@ def _cmd(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
     params = load_params(args.params)
     overrides = {k: getattr(args, k) for k in ("method", "n", "num_levels", "controller", "friction_comp", "path",
                                                 "size_mm", "feed_mm_s", "accel_mm_s2", "kpi", "seed",
-                                                "ff_smooth_rad_s", "resamples", "ci_width")}
+                                                "ff_smooth_rad_s", "resamples", "ci_width", "screen")}
     overrides["second_order"] = True if args.second_order else None
     overrides["dummy"] = False if args.no_dummy else None
     if args.gcode:
@@ -107,6 +107,8 @@ def add_parser(sub, common: argparse.ArgumentParser) -> None:
     p.add_argument("--resamples", type=int, help=f"bootstrap resamples (default {D['resamples']})")
     p.add_argument("--ci-width", dest="ci_width", type=float,
                    help=f"widest interval before the study warns that N is too small (default {D['ci_width']:g})")
+    p.add_argument("--screen", type=float, help=f"least total index (Morris: share of the largest mu*) an interval "
+                   f"must pass for a parameter to be called influential (default {D['screen']:g})")
     p.add_argument("--model", metavar="FILE", help="design from this identified model file instead of the paper's")
     p.add_argument("--workers", type=int, help="local worker processes (default: one per CPU; 0: in this process)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="Dask distributed scheduler, tcp://HOST:PORT")

@@ -19,8 +19,9 @@ rows that differ from A only in the dummy repeat A's KPI bit for bit and the
 dummy's estimates are exactly 0 with a zero-width interval. Any other value
 means rows landed in the wrong place of the design or a point's KPI depends
 on where it ran; the study warns then. Its interval's upper end is also the
-floor above which a parameter counts as influential
-(:meth:`twin.gsa.result.Analysis.influential`).
+floor above which a parameter counts as influential, with the study's
+``screen`` (0.05 of the variance by default, the project's convention, not a
+standard) as the least floor (:meth:`twin.gsa.result.Analysis.influential`).
 
 **Intervals too wide for N.** The rule follows the convergence criterion of
 Sarrazin, Pianosi & Wagener (2016), *Sensitivity analysis of environmental
@@ -70,7 +71,7 @@ def _sobol(study, design, y: np.ndarray, kpi: str, case, seed: int) -> Analysis:
     blocks = y.reshape(study.n, step)
     ok = np.all(np.isfinite(blocks), axis=1)
     base = dict(kpi=kpi, controller=case[0], friction_comp=case[1], method="sobol", blocks_used=int(ok.sum()),
-                blocks_total=study.n)
+                blocks_total=study.n, screen=study.screen)
     dropped = study.n - int(ok.sum())
     left = f"{dropped} of {study.n} base samples left out (a point failed or the KPI is not defined there)"
     if ok.sum() < 2:
@@ -108,7 +109,7 @@ def _morris(study, design, y: np.ndarray, kpi: str, case, seed: int) -> Analysis
     blocks = y.reshape(study.n, step)
     ok = np.all(np.isfinite(blocks), axis=1)
     base = dict(kpi=kpi, controller=case[0], friction_comp=case[1], method="morris", blocks_used=int(ok.sum()),
-                blocks_total=study.n)
+                blocks_total=study.n, screen=study.screen)
     dropped = study.n - int(ok.sum())
     left = f"{dropped} of {study.n} trajectories left out (a point failed or the KPI is not defined there)"
     if ok.sum() < 2:
@@ -186,7 +187,7 @@ def study_warnings(study, analyses: Sequence[Analysis], failed: Sequence[FailedP
         if wide:
             worst = max(wide, key=lambda a: a.widest_ci)
             what = "base samples" if study.method == "sobol" else "trajectories"
-            name = case[0] + (" + feed-forward" if case[1] else "")
+            name = case[0] + (" + Coulomb feed-forward" if case[1] else "")
             out.append(f"{name}: intervals wider than {study.ci_width:g} for {len(wide)} of {len(study.kpi)} KPIs "
                        f"(widest {worst.widest_ci:.2g}, {worst.kpi}) with N = {worst.blocks_used} {what}; about "
                        f"N = {max(a.needed_n for a in wide)} would do (width falls as 1/sqrt(N); criterion of "

@@ -34,7 +34,6 @@ from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 from twin import AXES
-from twin.errors import TwinError
 
 DUMMY = "dummy"
 """The name of the parameter that enters nothing."""

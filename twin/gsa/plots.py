@@ -59,7 +59,7 @@ def plot_kpi(analyses: Sequence, kpi: str, out: str | Path, *, conf_level: float
         ax.axhline(0.0, color="black", lw=0.6)
         ax.set_xticks(x, names, rotation=30, ha="right", fontsize=8)
         extra = f", {a.blocks_used}/{a.blocks_total} blocks" if a.blocks_used != a.blocks_total else ""
-        ax.set_title(f"{a.case} (KPI std {a.std:.3g}{extra})", fontsize=9)
+        ax.set_title(f"{a.case} (KPI mean {a.mean:.4g}, std {a.std:.3g}{extra})", fontsize=9)
         ax.grid(True, axis="y", alpha=0.3)
         ax.legend(fontsize=7, loc="upper right")
     for ax in axes[len(group):]:

@@ -125,8 +125,9 @@ class TwinStudyContext:
 _PATHS: dict[str, Any] = {}
 
 
-def _path(ctx: TwinStudyContext):
-    # The reference depends on the base machine only (travel, servo period, a program's plan): once per process.
+def study_path(ctx: TwinStudyContext):
+    """The study's reference, built once per process (it depends on the base machine only: travel, servo
+    period, a program's plan on the base machine's drive limits), so every point follows the same reference."""
     path = _PATHS.get(ctx.sweep_id)
     if path is None:
         from twin.sweep.worker import build_named_path
@@ -162,7 +163,7 @@ def evaluate_twin(ctx: TwinStudyContext, point: StudyPoint) -> dict[str, Any]:
     row = _row(ctx, point)
     try:
         params = machine_for(ctx.params, dict(zip(ctx.names, point.values)))
-        path = _path(ctx)
+        path = study_path(ctx)
         ff = friction_ff_v(params) if point.friction_comp else (0.0, 0.0)
         ctrl = ctx.designs.controller(point.controller).runtime(params, friction_ff_v=ff,
                                                                  ff_smooth_rad_s=ctx.ff_smooth_rad_s)

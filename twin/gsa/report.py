@@ -11,10 +11,11 @@ SHORT = {
 _W = 15
 
 
-def _cell(v: float, conf: float | None, mark: bool) -> str:
+def _cell(v: float, conf: float | None, mark: bool, fixed: bool) -> str:
     if not (math.isfinite(v) and (conf is None or math.isfinite(conf))):
         return f"{'n/a':>{_W}}"
-    text = (f"{v:.3g}" if conf is None else f"{v:.3g}±{conf:.2g}") + ("*" if mark else " ")
+    f = ".3f" if fixed else ".3g"  # Sobol' indices share out 1: three decimals; Morris' are in the KPI's unit
+    text = (format(v, f) if conf is None else f"{format(v, f)}±{format(conf, f)}") + ("*" if mark else " ")
     return f"{text:>{_W}}"
 
 
@@ -28,7 +29,7 @@ def _matrix(study, analyses, names, title: str, pick, *, mark: bool = True) -> l
                 cells.append(f"{'—':>{_W}}")
                 continue
             v, c = pick(a.index(n))
-            cells.append(_cell(v, c, mark and n in a.influential()))
+            cells.append(_cell(v, c, mark and n in a.influential(), bool(a.sobol)))
         lines.append(f"{n:<22}" + "".join(cells))
     return lines
 
@@ -51,14 +52,15 @@ def result_text(res) -> str:
         name = case[0] + (" + Coulomb feed-forward" if case[1] else "")
         lines.append("")
         if st.method == "sobol":
-            lines += _matrix(st, group, st.names, f"{name}: total index ST ± half-width "
-                             f"({st.conf_level:.0%} bootstrap; * = above the dummy's interval)",
+            lines += _matrix(st, group, st.names, f"{name}: total index ST ± half-width ({st.conf_level:.0%} "
+                             f"bootstrap; * = influential: interval above {st.screen:g} and the dummy's)",
                              lambda ix: (ix.ST, ix.ST_conf))
             lines += _matrix(st, group, st.names, f"{name}: first-order index S1 ± half-width",
                              lambda ix: (ix.S1, ix.S1_conf), mark=False)
         else:
             lines += _matrix(st, group, st.names, f"{name}: mu* ± half-width (KPI units over a parameter's whole "
-                             f"range; * = above the dummy's interval)", lambda ix: (ix.mu_star, ix.mu_star_conf))
+                             f"range; * = influential: interval above {st.screen:g} of the largest and the dummy's)",
+                             lambda ix: (ix.mu_star, ix.mu_star_conf))
             lines += _matrix(st, group, st.names, f"{name}: sigma (spread of the effects: interactions or "
                              f"non-linearity)", lambda ix: (ix.sigma, None), mark=False)
         scale = [f"{SHORT.get(a.kpi, a.kpi)} {a.mean:.4g}±{a.std:.2g}" for a in group if a.mean is not None]

@@ -98,6 +98,8 @@ class Analysis:
         (widths fall as 1/sqrt(N)), when it is wider; else None.
     dummy_ok : bool or None
         Whether the dummy's total index (mu*) is within its interval of 0; None without a dummy.
+    screen : float
+        The study's threshold for :meth:`influential`.
     note : str or None
         Why there are no indices, or what was left out.
     """
@@ -116,6 +118,7 @@ class Analysis:
     widest_ci: float | None = None
     needed_n: int | None = None
     dummy_ok: bool | None = None
+    screen: float = 0.05
     note: str | None = None
 
     @property
@@ -134,13 +137,20 @@ class Analysis:
         raise KeyError(f"no index of {parameter!r} for {self.kpi} ({self.case})")
 
     def influential(self) -> tuple[str, ...]:
-        """The parameters told apart from one that enters nothing: the lower end of the total index's (mu*'s)
-        interval above the dummy's upper end (above 0 without a dummy)."""
+        """The parameters that matter: the lower end of the total index's interval above ``screen`` (Morris:
+        of mu*'s interval above ``screen`` times the largest mu*) and above the dummy's upper end.
+
+        The twin is deterministic, so the dummy's interval is [0, 0] and ``screen`` is the floor; a dummy
+        off 0 (runs that are not repeatable) raises it to what the estimates cannot resolve.
+        """
         if self.sobol:
             vals = {ix.parameter: (ix.ST - ix.ST_conf, ix.ST + ix.ST_conf) for ix in self.sobol}
+            floor = self.screen
         else:
             vals = {ix.parameter: (ix.mu_star - ix.mu_star_conf, ix.mu_star + ix.mu_star_conf) for ix in self.morris}
-        floor = max(0.0, vals[DUMMY][1]) if DUMMY in vals else 0.0
+            floor = self.screen * max(ix.mu_star for ix in self.morris)
+        if DUMMY in vals:
+            floor = max(floor, vals[DUMMY][1])
         return tuple(p for p, (lo, _) in vals.items() if p != DUMMY and lo > floor)
 
     def to_dict(self) -> dict[str, Any]:
@@ -148,7 +158,7 @@ class Analysis:
             "kpi": self.kpi, "controller": self.controller, "friction_comp": self.friction_comp,
             "method": self.method, "blocks_used": self.blocks_used, "blocks_total": self.blocks_total,
             "mean": _r(self.mean), "std": _r(self.std), "widest_ci": _r(self.widest_ci), "needed_n": self.needed_n,
-            "dummy_ok": self.dummy_ok, "note": self.note,
+            "dummy_ok": self.dummy_ok, "screen": self.screen, "note": self.note,
             "influential": list(self.influential()) if self.defined else [],
         }
         if self.method == "sobol":

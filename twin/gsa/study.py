@@ -61,6 +61,7 @@ DEFAULTS: dict[str, Any] = {
     "resamples": 1000,
     "conf_level": 0.95,
     "ci_width": 0.05,
+    "screen": 0.05,
 }
 """The study's keys and their defaults (``kpi`` None: every KPI the path has)."""
 
@@ -106,6 +107,9 @@ class Study:
         Confidence level of the intervals.
     ci_width : float
         Widest 95 % interval (on the indices' 0..1 scale) before the study warns that N is too small.
+    screen : float
+        Least total index (Sobol'), or share of the largest mu* (Morris), that the lower end of a
+        parameter's interval must pass to be called influential (the dummy's interval raises it).
     """
 
     parameters: tuple[Parameter, ...]
@@ -126,6 +130,7 @@ class Study:
     resamples: int = 1000
     conf_level: float = 0.95
     ci_width: float = 0.05
+    screen: float = 0.05
 
     @property
     def inputs(self) -> tuple[Parameter, ...]:
@@ -174,6 +179,7 @@ class Study:
             "size_mm": self.size_mm, "feed_mm_s": self.feed_mm_s, "accel_mm_s2": self.accel_mm_s2,
             "kpi": list(self.kpi), "seed": self.seed, "ff_smooth_rad_s": self.ff_smooth_rad_s, "dummy": self.dummy,
             "resamples": self.resamples, "conf_level": self.conf_level, "ci_width": self.ci_width,
+            "screen": self.screen,
             "param": [p.to_dict() for p in self.inputs], "points": self.n_points,
         }
 
@@ -196,7 +202,8 @@ def parse_range(name: str, spec: Any, *, where: str = "the study") -> Parameter:
         try:
             lo, hi = float(parts[0]), float(parts[1])
         except ValueError:
-            raise StudyError(f"parameter {name} in {where}: expected a range of two numbers LO:HI; got {spec!r}") from None
+            raise StudyError(f"parameter {name} in {where}: expected a range of two numbers LO:HI; "
+                             f"got {spec!r}") from None
     elif isinstance(spec, Mapping):
         unknown = set(spec) - {"low", "high", "distribution"}
         if unknown or "low" not in spec or "high" not in spec:
@@ -213,7 +220,8 @@ def parse_range(name: str, spec: Any, *, where: str = "the study") -> Parameter:
 
 def _params_from(data: Any, where: str) -> tuple[Parameter, ...]:
     if not isinstance(data, Mapping) or not data:
-        raise StudyError(f"{where} names no parameter to vary; expected at least one range, e.g. --param coulomb_n=0:30")
+        raise StudyError(f"{where} names no parameter to vary; expected at least one range, "
+                         f"e.g. --param coulomb_n=0:30")
     out: list[Parameter] = []
     for k, v in data.items():
         if k in AXES and isinstance(v, Mapping) and not ({"low", "high"} <= set(v)):
@@ -323,6 +331,9 @@ def study_from_mapping(data: Mapping[str, Any], *, where: str = "the study") -> 
     if isinstance(conf, bool) or not isinstance(conf, (int, float)) or not 0.5 <= conf < 1.0:
         raise StudyError(f"{where}: conf_level must be a number from 0.5 up to (not including) 1; got {conf!r}")
     ci_width = _positive(f"{where}: ci_width", d["ci_width"], "index units")
+    screen = d["screen"]
+    if isinstance(screen, bool) or not isinstance(screen, (int, float)) or not 0.0 <= screen < 1.0:
+        raise StudyError(f"{where}: screen must be a number from 0 up to (not including) 1; got {screen!r}")
     study = Study(
         parameters=params, method=method, n=n, second_order=_bool(f"{where}: second_order", d["second_order"]),
         num_levels=levels, controller=controllers, friction_comp=comp, path=path,
@@ -331,6 +342,7 @@ def study_from_mapping(data: Mapping[str, Any], *, where: str = "the study") -> 
         accel_mm_s2=_positive(f"{where}: accel_mm_s2", d["accel_mm_s2"], "mm/s^2"),
         kpi=kpis, seed=seed, ff_smooth_rad_s=_positive(f"{where}: ff_smooth_rad_s", d["ff_smooth_rad_s"], "rad/s"),
         dummy=_bool(f"{where}: dummy", d["dummy"]), resamples=resamples, conf_level=float(conf), ci_width=ci_width,
+        screen=float(screen),
     )
     if study.second_order and method != "sobol":
         raise StudyError(f"{where}: second_order needs method sobol; Morris gives mu*, sigma only")

@@ -113,7 +113,7 @@ def representative_runs(prep: PreparedStudy, analyses) -> tuple[list, str]:
     """
     from twin.closedloop import run_closed_loop
     from twin.gsa.parameters import DUMMY
-    from twin.gsa.points import _path
+    from twin.gsa.points import study_path
     from twin.registry import friction_ff_v
 
     study, ctx = prep.study, prep.ctx
@@ -138,7 +138,7 @@ def representative_runs(prep: PreparedStudy, analyses) -> tuple[list, str]:
             ff = friction_ff_v(params) if comp else (0.0, 0.0)
             runtime = ctx.designs.controller(ctrl).runtime(params, friction_ff_v=ff,
                                                             ff_smooth_rad_s=ctx.ff_smooth_rad_s)
-            traj = run_closed_loop(params, runtime, _path(ctx), name=ctrl, seed=ctx.seed)
+            traj = run_closed_loop(params, runtime, study_path(ctx), name=ctrl, seed=ctx.seed)
             runs.append(dataclasses.replace(traj, controller=f"{case} | {label}"))
         if top is not None:
             lines.append(f"- **{case}**: the centre of every range; {top} (largest index of {study.kpi[0]}) at "
@@ -194,20 +194,20 @@ def sensitivity(machine, study, out: str | Path, *, model=None, plots: bool = Tr
     """
     params = getattr(machine, "params", machine)
     check_executor(kw.get("workers"), kw.get("scheduler"))
-    record = None
     if rrd is not None:
         from twin.recording import check_recording_enabled
 
         check_recording_enabled()
     prep = prepared if prepared is not None else prepare_twin_study(study, params, model)
-    if rrd is not None:
-        def record(analyses, path):
-            from twin.recording_gsa import write_study_recording
 
-            runs, notes = representative_runs(prep, analyses)
-            method = "Sobol'" if study.method == "sobol" else "Morris"
-            write_study_recording(path, runs, analyses, title=f"{method} study {prep.ctx.sweep_id}", params=params,
-                                  notes=notes)
-            return True
+    def record(analyses, path) -> bool:
+        from twin.recording_gsa import write_study_recording
+
+        runs, notes = representative_runs(prep, analyses)
+        method = "Sobol'" if study.method == "sobol" else "Morris"
+        write_study_recording(path, runs, analyses, title=f"{method} study {prep.ctx.sweep_id}", params=params,
+                              notes=notes)
+        return True
+
     return run_study(study, prep.ctx, out, task=evaluate_twin, design=prep.design, points=prep.points, plots=plots,
-                     record=record, rrd=rrd, model_source=prep.model_source, **kw)
+                     record=record if rrd is not None else None, rrd=rrd, model_source=prep.model_source, **kw)
