@@ -14,10 +14,12 @@ at 30 mm/s; N = 4 by default: 4 x 7 x 2 = 56 closed-loop runs) through
    once before the study and kept (how a cluster's workers are reused
    across studies).
 
-For each: points/s over the whole call (``wall``), points/s once the
-executor was up (``steady``: from the executor's first report to the last
-row, the progress callback's clock), and the start-up (the time to the
-executor's first report). The ratio 2 vs 1 workers is of the steady rates
+For each: points/s over the whole call (``wall``: the checks, the design,
+the pool's start-up, the analysis), points/s once the first row arrived
+(``steady``: the rows after the first over the time since it, by the
+progress callback's clock), and the time to the first row (``first row``:
+checks, design, the pool's processes spawned and importing the twin, one
+run). The ratio 2 vs 1 workers is of the steady rates
 measured in this run (asked: at least 1.8), beside the one of the wall
 rates. Every configuration must give the same rows (the runs are
 deterministic), which is checked. The machine's load average is printed
@@ -41,19 +43,14 @@ def _study(n: int):
 
 
 class _Clock:
-    """The progress callback: when the executor came up and when each row arrived."""
+    """The progress callback: when each row arrived."""
 
     def __init__(self) -> None:
-        self.t0 = time.perf_counter()
-        self.up: float | None = None
         self.rows: list[float] = []
 
     def __call__(self, done, total, row) -> None:
-        now = time.perf_counter()
-        if row is None:
-            self.up = now
-        else:
-            self.rows.append(now)
+        if row is not None:
+            self.rows.append(time.perf_counter())
 
 
 def _run(study, params, folder: Path, label: str, **kw) -> dict:
@@ -64,10 +61,11 @@ def _run(study, params, folder: Path, label: str, **kw) -> dict:
     res = sensitivity(params, study, folder / f"{label.replace(' ', '_')}.parquet", plots=False, rrd=None,
                       progress=clock, **kw)
     wall = time.perf_counter() - t0
-    up = clock.up if clock.up is not None else t0
-    steady_s = clock.rows[-1] - up if clock.rows else float("nan")
-    return {"label": label, "points": res.ran, "wall_s": wall, "startup_s": up - t0,
-            "wall_pts_s": res.ran / wall, "steady_pts_s": res.ran / steady_s,
+    # Steady: the rows after the first one over the time since it (the pools start their processes lazily,
+    # so the first row carries the spawn, the imports and the first run).
+    steady_s = clock.rows[-1] - clock.rows[0]
+    return {"label": label, "points": res.ran, "wall_s": wall, "startup_s": clock.rows[0] - t0,
+            "wall_pts_s": res.ran / wall, "steady_pts_s": (len(clock.rows) - 1) / steady_s,
             "rows": sorted(({k: v for k, v in r.items() if k != "wall_s"} for r in _rows(res)),
                            key=lambda r: r["index"]),
             "executor": res.executor}
@@ -111,7 +109,7 @@ def main(argv=None) -> int:
                 results.append(_run(study, params, folder, "dask 2x1", scheduler=cl.scheduler_address))
     for r in results[1:]:
         assert r["rows"] == results[0]["rows"], f"{r['label']} gave other rows than {results[0]['label']}"
-    print(f"{'configuration':<14}{'points':>8}{'wall s':>9}{'start-up s':>12}{'pts/s wall':>12}{'pts/s steady':>14}")
+    print(f"{'configuration':<14}{'points':>8}{'wall s':>9}{'first row s':>12}{'pts/s wall':>12}{'pts/s steady':>14}")
     for r in results:
         print(f"{r['label']:<14}{r['points']:>8}{r['wall_s']:>9.1f}{r['startup_s']:>12.1f}{r['wall_pts_s']:>12.2f}"
               f"{r['steady_pts_s']:>14.2f}")
