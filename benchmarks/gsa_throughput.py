@@ -23,13 +23,17 @@ run). The ratio 2 vs 1 workers is of the steady rates
 measured in this run (asked: at least 1.8), beside the one of the wall
 rates. Every configuration must give the same rows (the runs are
 deterministic), which is checked. The machine's load average is printed
-first: other work on the two cores skews every number.
+first: other work on the two cores skews every number, so the CPU time per
+point is printed too (the workers' from the reaped pool, the parent's: the
+store, the table, the progress), from which the rate two free cores would
+give follows.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import resource
 import tempfile
 import time
 from pathlib import Path
@@ -57,15 +61,20 @@ def _run(study, params, folder: Path, label: str, **kw) -> dict:
     from twin.gsa import sensitivity
 
     clock = _Clock()
+    self0, kids0 = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     res = sensitivity(params, study, folder / f"{label.replace(' ', '_')}.parquet", plots=False, rrd=None,
                       progress=clock, **kw)
     wall = time.perf_counter() - t0
+    self1, kids1 = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu_parent = (self1.ru_utime + self1.ru_stime) - (self0.ru_utime + self0.ru_stime)
+    cpu_workers = (kids1.ru_utime + kids1.ru_stime) - (kids0.ru_utime + kids0.ru_stime)  # the pool, reaped
     # Steady: the rows after the first one over the time since it (the pools start their processes lazily,
     # so the first row carries the spawn, the imports and the first run).
     steady_s = clock.rows[-1] - clock.rows[0]
     return {"label": label, "points": res.ran, "wall_s": wall, "startup_s": clock.rows[0] - t0,
             "wall_pts_s": res.ran / wall, "steady_pts_s": (len(clock.rows) - 1) / steady_s,
+            "cpu_parent_ms": 1e3 * cpu_parent / res.ran, "cpu_workers_ms": 1e3 * cpu_workers / res.ran,
             "rows": sorted(({k: v for k, v in r.items() if k != "wall_s"} for r in _rows(res)),
                            key=lambda r: r["index"]),
             "executor": res.executor}
@@ -109,13 +118,20 @@ def main(argv=None) -> int:
                 results.append(_run(study, params, folder, "dask 2x1", scheduler=cl.scheduler_address))
     for r in results[1:]:
         assert r["rows"] == results[0]["rows"], f"{r['label']} gave other rows than {results[0]['label']}"
-    print(f"{'configuration':<14}{'points':>8}{'wall s':>9}{'first row s':>12}{'pts/s wall':>12}{'pts/s steady':>14}")
+    print(f"{'configuration':<14}{'points':>8}{'wall s':>9}{'first row s':>12}{'pts/s wall':>12}{'pts/s steady':>14}"
+          f"{'CPU ms/pt parent':>18}{'workers':>9}")
     for r in results:
+        workers = f"{r['cpu_workers_ms']:>9.0f}" if not r["label"].startswith("dask") else f"{'-':>9}"
         print(f"{r['label']:<14}{r['points']:>8}{r['wall_s']:>9.1f}{r['startup_s']:>12.1f}{r['wall_pts_s']:>12.2f}"
-              f"{r['steady_pts_s']:>14.2f}")
+              f"{r['steady_pts_s']:>14.2f}{r['cpu_parent_ms']:>18.1f}{workers}")
     one, two = results[0], results[1]
     print(f"ratio 2 vs 1 workers: steady {two['steady_pts_s'] / one['steady_pts_s']:.2f}, "
           f"wall {two['wall_pts_s'] / one['wall_pts_s']:.2f} (asked: >= 1.8)")
+    # What two free cores would give: the workers' CPU per point is the run; the parent's is the engine's share.
+    w, p = one["cpu_workers_ms"], two["cpu_parent_ms"]
+    print(f"a run costs {w:.0f} ms of worker CPU and the parent {p:.1f} ms per point (store, table, progress): "
+          f"two free cores would give about {2e3 / (w + p):.2f} pts/s against one worker's {1e3 / w:.2f}, "
+          f"a ratio of {2 * w / (w + p):.2f}")
     if len(results) > 2:
         print(f"Dask LocalCluster (2 x 1 thread, warm) vs 2 local workers, steady: "
               f"{results[2]['steady_pts_s'] / two['steady_pts_s']:.2f}")
