@@ -13,7 +13,8 @@ import json
 import sys
 from typing import Any, Callable
 
-from twin.cli import ballbar, calibrate, compare, design, identify, model, plan, reproduce, run, sensitivity, sweep, view
+from twin.cli import (ballbar, calibrate, compare, design, identify, model, plan, reproduce, run, sensitivity, sweep,
+                      view)
 from twin.cli.common import EXIT_BAD_INPUT, Parser
 from twin.errors import USER_ERRORS
 
