@@ -137,7 +137,7 @@ def friction_sweep(spec: SweepSpec, params, out: str | Path | None = None, *, mo
     ----------
     spec : SweepSpec
         The grid (:func:`spec_from_sources`, :func:`~twin.sweep.spec.spec_from_mapping`).
-    params : GantryParams
+    params : twin.Machine or GantryParams
         The base machine; each point replaces its friction.
     out : path-like, optional
         The table (``.parquet`` or ``.csv``; default :data:`DEFAULT_OUT`, its
@@ -162,6 +162,7 @@ def friction_sweep(spec: SweepSpec, params, out: str | Path | None = None, *, mo
     TwinError
         Any refusal, before the designs are made where it needs no work.
     """
+    params = getattr(params, "params", params)  # a twin.Machine or its parameters
     with interrupts():
         if scheduler is not None and workers is not None:
             raise TwinError("--workers and --scheduler exclude each other: the Dask cluster has its own workers")
