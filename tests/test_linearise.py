@@ -98,3 +98,19 @@ def test_console_script_runs_as_a_subprocess(tmp_path):
     assert proc.stdout == ""
     assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
     assert "[x] K_M must be a positive finite number" in proc.stderr
+
+
+def test_the_report_warns_when_the_twin_is_off_its_first_order_model():
+    from dataclasses import replace
+
+    from twin.linearise import model_report
+
+    rep = model_report()
+    assert rep.warning is None and rep.max_rel_error_vs_requested < 0.01 and "off its own" not in rep.text()
+    # The same twin against a first-order model 5 % off in A[0,0] (T_M 5 % shorter than the twin's).
+    A_req = rep.A_requested.copy()
+    A_req[0, 0] *= 1.05
+    off = replace(rep, A_requested=A_req)
+    assert off.max_rel_error_vs_requested == pytest.approx(abs(rep.A[0, 0] / A_req[0, 0] - 1), rel=1e-6)
+    assert off.warning.startswith("the twin is off its own first-order model by up to 5% ")
+    assert off.text().endswith(off.warning) and off.to_dict()["warning"] == off.warning

@@ -21,6 +21,7 @@ import numpy as np
 
 from twin import INPUTS, STATES
 from twin.errors import SimulationError
+from twin.linear import paper_model
 from twin.params import GantryParams
 
 
@@ -201,6 +202,7 @@ class ModelReport:
     torque_limit_n_m: dict[str, float]
     drive: dict[str, dict[str, Any]]
     friction: dict[str, dict[str, float]]
+    timestep_s: float
 
     @property
     def max_rel_error_vs_requested(self) -> float:
@@ -223,7 +225,66 @@ class ModelReport:
             "axial_stiffness_n_m": self.axial_stiffness_n_m, "axial_mode_hz": self.axial_mode_hz,
             "axial_mode_hz_linearised": self.axial_mode_hz_linearised, "torque_limit_n_m": self.torque_limit_n_m,
             "drive": self.drive, "friction": self.friction,
+            "paper_eq17": {"A": paper_model()[0].tolist(), "B": paper_model()[1].tolist()},
+            **({"warning": self.warning} if self.warning else {}),
         }
+
+    @property
+    def warning(self) -> str | None:
+        """Why runs will not follow the stated K_M, T_M and coupling, when the model is off them by over 1 %."""
+        err = self.max_rel_error_vs_requested
+        if err <= 0.01:
+            return None
+        return (f"the twin is off its own first-order model by up to {err:.0%} (largest relative error of A and B): "
+                f"these masses, inertias and screws are outside what the MuJoCo model resolves at timestep_s = "
+                f"{self.timestep_s:g} s, so runs will not follow the stated K_M, T_M and coupling")
+
+    def text(self) -> str:
+        """The report for the terminal: A, B beside eq. 17, C, the error against the first-order model, the drive
+        train per axis, and the warning if any."""
+        A_p, B_p = paper_model()[:2]
+        lines = [
+            "Twin linearised at rest, friction off, backlash closed (MuJoCo mjd_transitionFD, reduced to its four "
+            "slowest modes)",
+            "states (omega_x, theta_x, omega_y, theta_y) [rad/s, rad]; inputs (u_x, u_y) [V]",
+            "",
+            "A (twin)" + " " * 44 + "A (paper, eq. 17)",
+            *(_row(self.A[i]) + "    " + _row(A_p[i]) for i in range(4)),
+            "", "B (twin)" + " " * 20 + "B (paper, eq. 17 with B[0,1] = 26.65; it prints 267)",
+            *(_row(self.B[i]) + "    " + _row(B_p[i]) for i in range(4)),
+            "", "C (twin; the 5e-5 s entries are the half physics step of semi-implicit Euler)",
+            *(_row(self.C[i]) for i in range(2)),
+            "", f"largest relative error against the machine's own first-order model: "
+                f"{self.max_rel_error_vs_requested:.2e}", "", "drive train (per axis x / y):",
+        ]
+
+        def both(values: dict[str, float], fmt: str, scale: float = 1.0) -> str:
+            return " / ".join(fmt.format(values[ax] * scale) for ax in ("x", "y"))
+
+        lines += [
+            f"  moving mass               {both(self.moving_mass_kg, '{:.3f}')} kg",
+            f"  inertia at the motor      {both(self.inertia_kg_m2, '{:.4g}')} kg m^2",
+            f"  axial stiffness           {both(self.axial_stiffness_n_m, '{:.1f}', 1e-6)} N/um",
+            f"  first axial mode          {both(self.axial_mode_hz, '{:.0f}')} Hz analytic, "
+            f"{both(self.axial_mode_hz_linearised, '{:.0f}')} Hz linearised",
+            f"  torque limit              {both(self.torque_limit_n_m, '{:.3g}')} N m",
+        ]
+        for ax in ("x", "y"):
+            dc = self.drive[ax]
+            how = "derived from K_M, T_M" if dc["derived_from_K_M_T_M"] else "as stated"
+            extra = ", ".join(f"{k} {v:.4g}" for k, v in dc.items() if isinstance(v, float))
+            lines.append(f"  {ax} drive: {dc['drive_mode']} mode ({how}): {extra}")
+        for ax in ("x", "y"):
+            f = self.friction[ax]
+            lines.append(
+                f"  {ax} friction at the motor: nut {f['nut_drag_n_m'] * 1e3:.2f} mN m + guides "
+                f"{f['guide_coulomb_n_m'] * 1e3:.2f} mN m = {f['total_coulomb_n_m'] * 1e3:.2f} mN m "
+                f"({f['coulomb_v']:.3f} V of command); viscous {f['viscous_n_m_s_rad']:.3g} N m s/rad")
+        return "\n".join(lines + ([self.warning] if self.warning else []))
+
+
+def _row(values, width: int = 12, prec: int = 5) -> str:
+    return "".join(f"{v:>{width}.{prec}g}" for v in values)
 
 
 def _mode_hz(full: FullModel) -> dict[str, float]:
@@ -258,4 +319,5 @@ def model_report(params: GantryParams | None = None) -> ModelReport:
         torque_limit_n_m={k: v.torque_limit_n_m for k, v in per.items()},
         drive={k: p.drive_constants(k).to_dict() for k in per},
         friction=friction_at_motor(p),
+        timestep_s=p.sim.timestep_s,
     )

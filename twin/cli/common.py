@@ -47,10 +47,6 @@ def matrix(M: np.ndarray) -> list:
     return np.round(np.asarray(M, float), 12).tolist()
 
 
-def fmt_row(values, width=12, prec=5) -> str:
-    return "".join(f"{v:>{width}.{prec}g}" for v in values)
-
-
 def load_design_model(args: argparse.Namespace):
     """The model to design from: ``--model FILE`` (identification output) or the paper's eq. 17."""
     from twin.api import LinearModel
