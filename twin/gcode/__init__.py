@@ -1,7 +1,8 @@
 """G-code part programs on the twin: parser, look-ahead planner, closed-loop runs.
 
 - :mod:`twin.gcode.parser` — the RS274NGC 2-D milling subset as LinuxCNC reads it
-  (:func:`parse_program`, :func:`read_program`), blocks in m, m/s, s;
+  (:func:`parse_program`, :func:`read_program`), blocks in m, m/s, s; its lexer
+  :mod:`twin.gcode.lexer` (a line's words, comments and bracketed expressions);
 - :mod:`twin.gcode.limits` — the planner's settings and the machine's limits
   (:class:`PlannerConfig`, :func:`machine_limits`, :func:`drive_limits`);
 - :mod:`twin.gcode.planner` — blocks to a reference at the servo rate
