@@ -25,80 +25,57 @@ def _positive(flag: str, value: float, unit: str) -> float:
 
 
 def cmd(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
-    from twin.cli.common import default_rrd
-    from twin.io import check_output_path
-    from twin.iso230.run import ballbar_from_trace, ballbar_test, build_motions, leads_of, summary_text
+    from twin.iso230.outputs import ballbar_outputs
+    from twin.iso230.run import summary_text
     from twin.params import load_params
 
     params = load_params(args.params)
     radius = _positive("--radius-mm", args.radius_mm, "mm") * 1e-3
     center = tuple(v * 1e-3 for v in args.center_mm)
     feeds = [_positive("--feed-mm-s", f, "mm/s") * 1e-3 for f in args.feed_mm_s] if args.feed_mm_s else None
-    if args.data:
-        for flag, given in (("--controller", args.controller), ("--friction-comp", args.friction_comp or None)):
-            if given is not None:
-                raise TwinError(f"{flag} applies to a test on the twin; it does not apply to --data (a measured trace)")
-        if feeds is not None and len(feeds) > 1:
-            raise TwinError(f"--data takes at most one --feed-mm-s (the trace's feed); got {len(feeds)}")
-        from twin.iso230.trace import read_trace_csv
-
-        lead = leads_of(params) if args.lead_mm is None else tuple(_positive("--lead-mm", v, "mm") * 1e-3
-                                                                    for v in args.lead_mm)
-        trace = read_trace_csv(args.data, radius_m=radius, center_xy_m=center, feed_m_s=feeds[0] if feeds else None,
-                               start_angle_rad=math.radians(args.start_angle_deg))
-        stem = f"ballbar_{Path(args.data).stem}"
-        test_feeds = [trace.feed_m_s]
-        run = lambda: ballbar_from_trace(trace, lead_m=lead)  # noqa: E731
-    else:
-        if args.lead_mm is not None or args.start_angle_deg != 0.0:
-            raise TwinError("--lead-mm and --start-angle-deg apply to --data; on the twin they come from --params")
-        from twin.registry import check_controller
-
-        controller = check_controller(args.controller or "pole-placement")
-        motions = build_motions(params, radius, feeds or [10e-3], center_xy_m=center,
-                                accel_m_s2=_positive("--accel-mm-s2", args.accel_mm_s2, "mm/s^2") * 1e-3,
-                                overshoot_deg=args.overshoot_deg,
-                                feed_in_m=_positive("--feed-in-mm", args.feed_in_mm, "mm") * 1e-3)
-        stem = f"ballbar_{controller}_{args.radius_mm:g}mm"
-        test_feeds = [m.feed_m_s for m in motions]
-        run = lambda: ballbar_test(params, controller=controller, motions=motions,  # noqa: E731
-                                   friction_comp=args.friction_comp, seed=args.seed)
-
-    # Every output is checked before the work starts; the default folder is made after every input check.
-    from twin.iso230.plots import plot_paths, write_plots
-
-    def check_plots(prefix) -> list:
-        paths = plot_paths(prefix, test_feeds)
-        for pair in paths:
-            for p in pair:
-                check_output_path(p, force=args.force, what="plot")
-        return paths
-
-    if not args.no_rrd:
-        from twin.recording import check_recording_enabled
-
-        check_recording_enabled()
-    rrd = check_output_path(args.rrd, force=args.force, what="recording") if args.rrd and not args.no_rrd else None
-    paths = check_plots(args.plots) if args.plots and not args.no_plots else None
-    if not args.no_rrd and rrd is None:
-        rrd = check_output_path(default_rrd(f"{stem}.rrd"), force=args.force, what="recording")
-    if not args.no_plots and paths is None:
-        paths = check_plots(default_rrd(stem))
+    stem, test_feeds, run = (_trace_test if args.data else _twin_test)(args, params, radius, center, feeds)
+    outputs = ballbar_outputs(stem, test_feeds, plots=False if args.no_plots else args.plots,
+                              rrd=False if args.no_rrd else args.rrd, force=args.force)  # before the work
     result = run()
+    plots, rrd = outputs.write(result)
     out = result.to_dict()
-    text = summary_text(result)
-    if paths is not None:
-        out["plots"] = [str(p) for p in write_plots(result, None, paths=paths)]
-        text += "\n\nplots: " + ", ".join(out["plots"])
-    else:
-        out["plots"] = []
-    if rrd is not None:
-        from twin.recording_ballbar import write_ballbar_recording
+    out.update(plots=[str(p) for p in plots], rrd=None if rrd is None else str(rrd))
+    text = summary_text(result) + (f"\n\nplots: {', '.join(out['plots'])}" if plots else "")
+    return out, text + (f"\nrecording: {rrd}" if rrd is not None else "")
 
-        write_ballbar_recording(rrd, result)
-        text += f"\nrecording: {rrd}"
-    out["rrd"] = None if rrd is None else str(rrd)
-    return out, text
+
+def _trace_test(args, params, radius: float, center, feeds):
+    """A measured trace (``--data``): its stem, its feed and the diagnosis to run."""
+    from twin.iso230.run import ballbar_from_trace, leads_of
+    from twin.iso230.trace import read_trace_csv
+
+    for flag, given in (("--controller", args.controller), ("--friction-comp", args.friction_comp or None)):
+        if given is not None:
+            raise TwinError(f"{flag} applies to a test on the twin; it does not apply to --data (a measured trace)")
+    if feeds is not None and len(feeds) > 1:
+        raise TwinError(f"--data takes at most one --feed-mm-s (the trace's feed); got {len(feeds)}")
+    lead = leads_of(params) if args.lead_mm is None else tuple(_positive("--lead-mm", v, "mm") * 1e-3
+                                                                for v in args.lead_mm)
+    trace = read_trace_csv(args.data, radius_m=radius, center_xy_m=center, feed_m_s=feeds[0] if feeds else None,
+                           start_angle_rad=math.radians(args.start_angle_deg))
+    return f"ballbar_{Path(args.data).stem}", [trace.feed_m_s], lambda: ballbar_from_trace(trace, lead_m=lead)
+
+
+def _twin_test(args, params, radius: float, center, feeds):
+    """A test on the twin: its stem, its feeds and the closed-loop runs to make."""
+    from twin.iso230.run import ballbar_test, build_motions
+    from twin.registry import check_controller
+
+    if args.lead_mm is not None or args.start_angle_deg != 0.0:
+        raise TwinError("--lead-mm and --start-angle-deg apply to --data; on the twin they come from --params")
+    controller = check_controller(args.controller or "pole-placement")
+    motions = build_motions(params, radius, feeds or [10e-3], center_xy_m=center,
+                            accel_m_s2=_positive("--accel-mm-s2", args.accel_mm_s2, "mm/s^2") * 1e-3,
+                            overshoot_deg=args.overshoot_deg,
+                            feed_in_m=_positive("--feed-in-mm", args.feed_in_mm, "mm") * 1e-3)
+    return (f"ballbar_{controller}_{args.radius_mm:g}mm", [m.feed_m_s for m in motions],
+            lambda: ballbar_test(params, controller=controller, motions=motions, friction_comp=args.friction_comp,
+                                 seed=args.seed))
 
 
 def add_parser(sub, common: argparse.ArgumentParser) -> None:

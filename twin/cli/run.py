@@ -12,43 +12,17 @@ from twin.errors import TwinError
 
 def cmd(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
     import twin
-    from twin.api import path_spec
-    from twin.io import check_output_path
     from twin.registry import check_controller
 
     machine = twin.Machine.from_toml(args.params)
     check_controller(args.controller)
-    plan = None
-    if args.gcode and args.reference:
-        raise TwinError("give --gcode or --reference, not both: each is the path of the run")
     if args.controller_file and (args.poles or args.model):
         raise TwinError("--poles and --model design the twin's own controllers; they do not apply to --controller-file")
-    if args.gcode:  # a part program: its planned reference is the path (twin/cli/plan.py)
-        from twin.cli.plan import load_plan
-
-        plan = load_plan(args, machine.params)
-        reference = plan.reference
-    elif args.reference:  # a logged reference (docs/measured-machine.md)
-        from twin.measured import read_reference
-
-        reference = read_reference(args.reference, machine.params)
-    else:
-        reference = path_spec(args.path, args.size_mm, args.feed_mm_s, args.accel_mm_s2).build(machine.params)
     if args.poles and args.controller != "pole-placement":
         raise TwinError(f"--poles sets the pole-placement design; it does not apply to --controller {args.controller}")
+    plan, reference = _reference(args, machine)
     model = load_design_model(args)
-    rrd = None
-    if not args.no_rrd:  # every recording checked before the run, the default one too (its folder is made later)
-        from twin.api import default_run_rrd_name
-        from twin.recording import check_recording_enabled
-
-        check_recording_enabled()
-        default = Path("logs") / (f"run_{args.controller}_{Path(args.gcode).stem}.rrd" if plan is not None else
-                                  default_run_rrd_name(args.controller, reference.kind, reference.size_m * 1e3))
-        if args.rrd:
-            rrd = check_output_path(args.rrd, force=args.force, what="recording")
-        elif default.parent.is_dir():
-            check_output_path(default, force=args.force, what="recording")
+    rrd = _check_rrd(args, plan, reference)
     design = twin.design(model, machine=machine, poles=args.poles, allow_unstable=args.allow_unstable, seed=args.seed)
     controller = design.controller(args.controller)
     if args.controller_file:  # the machine's own controller instead of a named one
@@ -65,6 +39,42 @@ def cmd(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
     fc = summary.pop("friction_compensation")
     summary.update(rrd=None if rrd is None else str(rrd), model_source=model.source, friction_compensation=fc)
     return summary, result.text() + (f"\nrecording: {rrd}" if rrd else "")
+
+
+def _reference(args, machine):
+    """The run's path: a part program's plan (``--gcode``), a logged reference, or a named path."""
+    if args.gcode and args.reference:
+        raise TwinError("give --gcode or --reference, not both: each is the path of the run")
+    if args.gcode:  # a part program: its planned reference is the path (twin/cli/plan.py)
+        from twin.cli.plan import load_plan
+
+        plan = load_plan(args, machine.params)
+        return plan, plan.reference
+    if args.reference:  # a logged reference (docs/measured-machine.md)
+        from twin.measured import read_reference
+
+        return None, read_reference(args.reference, machine.params)
+    from twin.api import path_spec
+
+    return None, path_spec(args.path, args.size_mm, args.feed_mm_s, args.accel_mm_s2).build(machine.params)
+
+
+def _check_rrd(args, plan, reference) -> Path | None:
+    """Every recording checked before the run, the default one too (its folder is made later): the given path."""
+    if args.no_rrd:
+        return None
+    from twin.api import default_run_rrd_name
+    from twin.io import check_output_path
+    from twin.recording import check_recording_enabled
+
+    check_recording_enabled()
+    if args.rrd:
+        return check_output_path(args.rrd, force=args.force, what="recording")
+    default = Path("logs") / (f"run_{args.controller}_{Path(args.gcode).stem}.rrd" if plan is not None else
+                              default_run_rrd_name(args.controller, reference.kind, reference.size_m * 1e3))
+    if default.parent.is_dir():
+        check_output_path(default, force=args.force, what="recording")
+    return None
 
 
 def _program(args, machine, plan, result, rrd, model_source: str) -> tuple[dict[str, Any], str]:

@@ -24,12 +24,9 @@ def cmd(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
 
 
 def _cmd(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
-    from pathlib import Path
-
     from twin import sweep as sw
-    from twin.cli.common import default_rrd
-    from twin.gsa import prepare_twin_study, sensitivity, study_from_sources
-    from twin.gsa.twin_study import check_executor
+    from twin.gsa import sensitivity, study_from_sources
+    from twin.gsa.twin_study import DEFAULT_OUT
     from twin.params import load_params
 
     params = load_params(args.params)
@@ -43,27 +40,15 @@ def _cmd(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
 
         overrides["path"] = sweep_path_name(args.gcode, args.planner)
     study = study_from_sources(args.config, overrides, params=args.param or ())
-    check_executor(args.workers, args.scheduler)
-    if args.out:
-        sw.table_format(args.out)
-    if not args.no_rrd:
-        from twin.recording import check_recording_enabled
-
-        check_recording_enabled()
-    model = load_design_model(args)
-    prepared = prepare_twin_study(study, params, model)  # every name, range and sample checked on the machine
-    # The output paths last: the default creates logs/, which a refused input must not leave behind.
-    out = Path(args.out) if args.out else default_rrd("sensitivity.parquet")
-    rrd = None if args.no_rrd else Path(args.rrd or out.with_suffix(".rrd"))
     try:
-        result = sensitivity(params, study, out, model=model, prepared=prepared, plots=not args.no_plots, rrd=rrd,
-                             workers=args.workers,
-                             scheduler=args.scheduler, force=args.force,
-                             progress=sw.Progress(enabled=not args.quiet),
+        result = sensitivity(params, study, args.out, model=load_design_model(args), plots=not args.no_plots,
+                             rrd=False if args.no_rrd else (args.rrd or True), workers=args.workers,
+                             scheduler=args.scheduler, force=args.force, progress=sw.Progress(enabled=not args.quiet),
                              notify=lambda text: print(f"twin: note: {text}", file=sys.stderr, flush=True))
     except KeyboardInterrupt:
-        print(f"twin: sensitivity study interrupted; the finished runs are saved in {str(out)!r} and its database "
-              f"(run the same command again to finish it)", file=sys.stderr)
+        print(f"twin: sensitivity study interrupted; the finished runs are saved in "
+              f"{str(args.out or DEFAULT_OUT)!r} and its database (run the same command again to finish it)",
+              file=sys.stderr)
         raise
     return result.to_dict(), result.text()
 

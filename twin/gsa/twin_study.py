@@ -16,6 +16,10 @@ from twin.gsa.run import run_study, study_digest
 from twin.gsa.study import KPIS, StudyError
 
 
+DEFAULT_OUT = Path("logs") / "sensitivity.parquet"
+"""Where a study writes its runs' table when no ``out`` is given."""
+
+
 @dataclass(frozen=True, eq=False)
 class PreparedStudy:
     """A twin study ready to run: the workers' context, the design and the points."""
@@ -158,8 +162,8 @@ def check_executor(workers: int | None, scheduler: str | None) -> None:
         parse_scheduler(scheduler)
 
 
-def sensitivity(machine, study, out: str | Path, *, model=None, plots: bool = True, rrd: str | Path | None = None,
-                prepared: PreparedStudy | None = None, **kw):
+def sensitivity(machine, study, out: str | Path | None = None, *, model=None, plots: bool = True,
+                rrd: str | Path | bool | None = None, prepared: PreparedStudy | None = None, **kw):
     """Run a sensitivity study of the twin; return its :class:`~twin.gsa.result.SensitivityResult`.
 
     result = sensitivity(twin.Machine.from_toml(None), study, "logs/study.parquet", workers=2)
@@ -170,9 +174,10 @@ def sensitivity(machine, study, out: str | Path, *, model=None, plots: bool = Tr
         The base machine (the parameter file).
     study : twin.gsa.Study
         From :func:`twin.gsa.study_from_mapping` / :func:`~twin.gsa.study_from_sources`, or made directly.
-    out : path-like
+    out : path-like, optional
         The runs' table; see :mod:`twin.gsa.run` for the files beside it.
-        A table of the same study is resumed.
+        A table of the same study is resumed. Default :data:`DEFAULT_OUT`,
+        its folder made after every check.
     model : twin.LinearModel, optional
         The design model (default the paper's).
     prepared : PreparedStudy, optional
@@ -180,8 +185,9 @@ def sensitivity(machine, study, out: str | Path, *, model=None, plots: bool = Tr
         (the CLI does, before it creates the default output folder).
     plots : bool
         A bar chart per KPI.
-    rrd : path-like, optional
-        The recording: the indices beside the traces of a few runs (:func:`representative_runs`).
+    rrd : path-like or bool, optional
+        The recording: the indices beside the traces of a few runs (:func:`representative_runs`);
+        True for ``<out stem>.rrd``, None or False for none.
     **kw
         ``workers``, ``scheduler``, ``force``, ``progress``, ``notify`` (:func:`twin.sweep.run_points`).
 
@@ -192,13 +198,23 @@ def sensitivity(machine, study, out: str | Path, *, model=None, plots: bool = Tr
     SweepInterrupted
         On SIGINT/SIGTERM, every finished run saved (a re-run finishes the study).
     """
+    from twin.sweep import table_format
+
     params = getattr(machine, "params", machine)
     check_executor(kw.get("workers"), kw.get("scheduler"))
-    if rrd is not None:
+    if out is not None:
+        table_format(out)
+    if rrd not in (None, False):
         from twin.recording import check_recording_enabled
 
         check_recording_enabled()
     prep = prepared if prepared is not None else prepare_twin_study(study, params, model)
+    if out is None:  # the default folder after every check: a refused input must not leave it behind
+        from twin.io import check_output_dir
+
+        out = check_output_dir(DEFAULT_OUT.parent, what="log folder") / DEFAULT_OUT.name
+    out = Path(out)
+    rrd = out.with_suffix(".rrd") if rrd is True else (None if rrd is False else rrd)
 
     def record(analyses, path) -> bool:
         from twin.recording_gsa import write_study_recording

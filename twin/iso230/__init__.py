@@ -12,6 +12,7 @@ result = ballbar_from_trace(read_trace_csv("trace.csv", radius_m=0.05))
   signatures and their least-squares fit;
 - :mod:`twin.iso230.run` — the tests on the twin and on traces (typed results);
 - :mod:`twin.iso230.plots` — the polar plot and the diagnosis chart (PNG);
+- :mod:`twin.iso230.outputs` — a test's files, checked before it runs and written after;
 - :mod:`twin.iso230.recording` — the Rerun recording of a test.
 
 The package is named after the standard, not ``ballbar``: ``twin.ballbar`` is
