@@ -41,38 +41,13 @@ from controllers.design.checks import check_shape
 from controllers.design.designs import DesignSet, StateFeedbackDesign, design, design_all
 from controllers.design.gains import SERVO_GAIN_NAMES, AxisServoGains, ServoGains, servo_gains
 from controllers.design.lqr import energy_weights, lqr_design, lqr_design_d
-from controllers.design.paper import (
-    PAPER_EQ20_K,
-    PAPER_EQ21_F,
-    PAPER_EQ36_Q,
-    PAPER_EQ37_K,
-    PAPER_EQ38_N,
-    PAPER_EQ39_K,
-    PAPER_EQ40_N,
-    PAPER_MODIFIED_Q,
-    PAPER_MODIFIED_R,
-    PAPER_POLES,
-    PAPER_POSITION_WEIGHT,
-    PAPER_SERVO,
-    PAPER_SERVO_GAINS,
-)
+from controllers.design import paper
+from controllers.design.paper import *  # noqa: F403 (the names of paper.__all__)
 from controllers.design.place import place_design, place_design_d
 from controllers.design.report import design_table
 
 __all__ = [
-    "PAPER_POLES",
-    "PAPER_POSITION_WEIGHT",
-    "PAPER_EQ20_K",
-    "PAPER_EQ21_F",
-    "PAPER_EQ36_Q",
-    "PAPER_EQ37_K",
-    "PAPER_EQ38_N",
-    "PAPER_MODIFIED_Q",
-    "PAPER_MODIFIED_R",
-    "PAPER_EQ39_K",
-    "PAPER_EQ40_N",
-    "PAPER_SERVO",
-    "PAPER_SERVO_GAINS",
+    *paper.__all__,
     "SERVO_GAIN_NAMES",
     "AxisServoGains",
     "ServoGains",
