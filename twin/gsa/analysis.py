@@ -60,26 +60,50 @@ def _values(study, points, rows) -> dict[tuple[str, bool], dict[str, np.ndarray]
     return out
 
 
+_BLOCKS = {"sobol": "base samples", "morris": "trajectories"}
+"""What one block of the design is called, per method."""
+
+
 def _next_pow2(n: float) -> int:
     return 1 << max(2, math.ceil(math.log2(max(n, 1.0))))
+
+
+def _complete_blocks(study, y: np.ndarray, kpi: str, case, method: str):
+    """The blocks of ``y`` an analysis may use, or the :class:`Analysis` saying why there are none to analyse.
+
+    ok, used, base, note, empty = _complete_blocks(study, y, kpi, case, method)
+
+    A block (a base sample and its radial points, or a Morris trajectory) is
+    used only when every one of its values is finite. ``ok`` (n,) marks
+    them, ``used`` holds their values in design order, ``base`` the fields
+    every :class:`Analysis` of this KPI and case has, ``note`` the sentence on
+    the blocks left out (None when none was) and ``empty`` the finished
+    Analysis (no indices) when fewer than two blocks are left or the KPI
+    never varies; otherwise ``empty`` is None.
+    """
+    blocks = y.reshape(study.n, study.block_size)
+    ok = np.all(np.isfinite(blocks), axis=1)
+    base = dict(kpi=kpi, controller=case[0], friction_comp=case[1], method=method, blocks_used=int(ok.sum()),
+                blocks_total=study.n, screen=study.screen)
+    dropped = study.n - int(ok.sum())
+    left = f"{dropped} of {study.n} {_BLOCKS[method]} left out (a point failed or the KPI is not defined there)"
+    note = left if dropped else None
+    if ok.sum() < 2:
+        return ok, None, base, note, Analysis(**base, note=f"no indices: {left}; at least 2 are needed")
+    used = blocks[ok].ravel()
+    if np.ptp(used) <= 1e-12 * max(1.0, float(np.max(np.abs(used)))):
+        return ok, used, base, note, Analysis(**base, mean=float(used.mean()), std=0.0,
+                                              note=f"no indices: the KPI does not vary over the study "
+                                                   f"(always {used[0]:.6g})")
+    return ok, used, base, note, None
 
 
 def _sobol(study, design, y: np.ndarray, kpi: str, case, seed: int) -> Analysis:
     from SALib.analyze import sobol
 
-    step = study.block_size
-    blocks = y.reshape(study.n, step)
-    ok = np.all(np.isfinite(blocks), axis=1)
-    base = dict(kpi=kpi, controller=case[0], friction_comp=case[1], method="sobol", blocks_used=int(ok.sum()),
-                blocks_total=study.n, screen=study.screen)
-    dropped = study.n - int(ok.sum())
-    left = f"{dropped} of {study.n} base samples left out (a point failed or the KPI is not defined there)"
-    if ok.sum() < 2:
-        return Analysis(**base, note=f"no indices: {left}; at least 2 are needed")
-    used = blocks[ok].ravel()
-    if np.ptp(used) <= 1e-12 * max(1.0, float(np.max(np.abs(used)))):
-        return Analysis(**base, mean=float(used.mean()), std=0.0,
-                        note=f"no indices: the KPI does not vary over the study (always {used[0]:.6g})")
+    ok, used, base, note, empty = _complete_blocks(study, y, kpi, case, "sobol")
+    if empty is not None:
+        return empty
     with _warnings.catch_warnings():
         _warnings.simplefilter("ignore")  # SALib's own notices; the checks below say what matters
         si = sobol.analyze(design.problem, used, calc_second_order=study.second_order,
@@ -99,26 +123,17 @@ def _sobol(study, design, y: np.ndarray, kpi: str, case, seed: int) -> Analysis:
         d = idx[names.index(DUMMY)]
         dummy_ok = abs(d.ST) <= d.ST_conf + 1e-12 and abs(d.S1) <= d.S1_conf + 1e-12
     return Analysis(**base, mean=float(used.mean()), std=float(used.std()), sobol=idx, second_order=s2,
-                    widest_ci=widest, needed_n=needed, dummy_ok=dummy_ok, note=left if dropped else None)
+                    widest_ci=widest, needed_n=needed, dummy_ok=dummy_ok, note=note)
 
 
 def _morris(study, design, y: np.ndarray, kpi: str, case, seed: int) -> Analysis:
     from SALib.analyze import morris
 
-    step = study.block_size
-    blocks = y.reshape(study.n, step)
-    ok = np.all(np.isfinite(blocks), axis=1)
-    base = dict(kpi=kpi, controller=case[0], friction_comp=case[1], method="morris", blocks_used=int(ok.sum()),
-                blocks_total=study.n, screen=study.screen)
-    dropped = study.n - int(ok.sum())
-    left = f"{dropped} of {study.n} trajectories left out (a point failed or the KPI is not defined there)"
-    if ok.sum() < 2:
-        return Analysis(**base, note=f"no indices: {left}; at least 2 are needed")
-    used = blocks[ok].ravel()
-    if np.ptp(used) <= 1e-12 * max(1.0, float(np.max(np.abs(used)))):
-        return Analysis(**base, mean=float(used.mean()), std=0.0,
-                        note=f"no indices: the KPI does not vary over the study (always {used[0]:.6g})")
-    X = np.asarray(design.unit, dtype=float).reshape(study.n, step, -1)[ok].reshape(-1, len(design.names))
+    ok, used, base, note, empty = _complete_blocks(study, y, kpi, case, "morris")
+    if empty is not None:
+        return empty
+    X = np.asarray(design.unit, dtype=float).reshape(study.n, study.block_size, -1)[ok]
+    X = X.reshape(-1, len(design.names))
     with _warnings.catch_warnings():
         _warnings.simplefilter("ignore")
         si = morris.analyze(design.problem, X, used, num_resamples=study.resamples, conf_level=study.conf_level,
@@ -136,7 +151,7 @@ def _morris(study, design, y: np.ndarray, kpi: str, case, seed: int) -> Analysis
         d = idx[names.index(DUMMY)]
         dummy_ok = abs(d.mu_star) <= d.mu_star_conf + 1e-12 * max(1.0, top)
     return Analysis(**base, mean=float(used.mean()), std=float(used.std()), morris=idx, widest_ci=widest,
-                    needed_n=needed, dummy_ok=dummy_ok, note=left if dropped else None)
+                    needed_n=needed, dummy_ok=dummy_ok, note=note)
 
 
 def analyse(study, design, points: Sequence[Any], rows: Sequence[dict[str, Any]]
@@ -186,7 +201,7 @@ def study_warnings(study, analyses: Sequence[Analysis], failed: Sequence[FailedP
         wide = [a for a in analyses if (a.controller, a.friction_comp) == case and a.needed_n is not None]
         if wide:
             worst = max(wide, key=lambda a: a.widest_ci)
-            what = "base samples" if study.method == "sobol" else "trajectories"
+            what = _BLOCKS[study.method]
             name = case[0] + (" + Coulomb feed-forward" if case[1] else "")
             out.append(f"{name}: intervals wider than {study.ci_width:g} for {len(wide)} of {len(study.kpi)} KPIs "
                        f"(widest {worst.widest_ci:.2g}, {worst.kpi}) with N = {worst.blocks_used} {what}; about "
