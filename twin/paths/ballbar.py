@@ -42,7 +42,7 @@ import numpy as np
 from twin.errors import PathError
 from twin.paths.profile import _check_period, _check_positive, _check_xy, _move_profile, _periods, _plan_move
 from twin.geometry import Arc, Geometry
-from twin.paths.reference import Reference
+from twin.paths.reference import Reference, _on_grid
 from twin.paths.shapes import check_travel_geometry
 
 DIRECTIONS = ("ccw", "cw")
@@ -266,12 +266,10 @@ def ballbar_motion(
     parts_xy.append(np.tile(end, (n_dwell + 1, 1)))
     parts_v.append(np.zeros((n_dwell + 1, 2)))
     parts_a.append(np.zeros((n_dwell + 1, 2)))
-    xy = np.concatenate(parts_xy)
-    n = xy.shape[0]
-    ref = Reference(
+    ref = _on_grid(
+        T, n_dwell, k,
         kind="circle",
-        t_s=np.arange(n) * T,
-        xy_m=xy,
+        xy_m=np.concatenate(parts_xy),
         v_m_s=np.concatenate(parts_v),
         a_m_s2=np.concatenate(parts_a),
         s_m=np.concatenate(parts_s),
@@ -279,9 +277,6 @@ def ballbar_motion(
         feed_m_s=v,
         accel_m_s2=a,
         start_xy_m=start,
-        servo_period_s=T,
-        move_start_s=n_dwell * T,
-        move_end_s=k * T,
         direction="ccw",
         center_xy_m=c,
         radius_m=R,

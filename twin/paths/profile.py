@@ -41,6 +41,12 @@ def _check_positive(name: str, value: float, scale: float, unit: str, most: floa
     return v
 
 
+def _check_feed_accel(feed_m_s: float, accel_m_s2: float) -> tuple[float, float]:
+    """The feed (m/s) and acceleration (m/s^2) of a path, refused above :data:`MAX_FEED_M_S`, :data:`MAX_ACCEL_M_S2`."""
+    return (_check_positive("feed", feed_m_s, 1e3, "mm/s", MAX_FEED_M_S),
+            _check_positive("acceleration", accel_m_s2, 1e3, "mm/s^2", MAX_ACCEL_M_S2))
+
+
 def _check_period(servo_period_s: float) -> float:
     return _check_positive("servo period", servo_period_s, 1.0, "s")
 

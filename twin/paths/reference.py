@@ -204,3 +204,17 @@ class Reference:
             pts = np.stack([self.start_xy_m, self.target_xy_m])
             lo, hi = pts.min(axis=0), pts.max(axis=0)
         return ((float(lo[0]), float(hi[0])), (float(lo[1]), float(hi[1])))
+
+
+def _on_grid(servo_period_s: float, move_start_tick: int, move_end_tick: int, **fields) -> Reference:
+    """A generated path as a :class:`Reference` on the servo grid, its time axis made in this one place.
+
+    ref = _on_grid(T, k0, k1, kind=..., xy_m=..., ...)
+
+    Sample k is at ``t = k T`` from 0 (one per row of ``xy_m``); the motion
+    runs from tick ``k0`` to tick ``k1`` (``move_start_s = k0 T``,
+    ``move_end_s = k1 T``). ``fields`` are the Reference's other fields.
+    """
+    T = servo_period_s
+    return Reference(t_s=np.arange(np.shape(fields["xy_m"])[0]) * T, servo_period_s=T,
+                     move_start_s=move_start_tick * T, move_end_s=move_end_tick * T, **fields)

@@ -10,9 +10,8 @@ import numpy as np
 from twin import AXES
 from twin.errors import PathError
 from twin.paths.profile import (
-    MAX_ACCEL_M_S2,
-    MAX_FEED_M_S,
     _check_direction,
+    _check_feed_accel,
     _check_period,
     _check_positive,
     _check_xy,
@@ -29,6 +28,7 @@ from twin.paths.reference import (
     DEFAULT_SETTLE_S,
     STEP_AXES,
     Reference,
+    _on_grid,
     check_kind,
 )
 
@@ -92,9 +92,9 @@ def step_path(
         target[1] += size
     n = _periods(settle, T) + 1
     zeros = np.zeros((n, 2))
-    return Reference(
+    return _on_grid(
+        T, 0, 0,
         kind="step",
-        t_s=np.arange(n) * T,
         xy_m=np.tile(target, (n, 1)),
         v_m_s=zeros,
         a_m_s2=zeros,
@@ -103,9 +103,6 @@ def step_path(
         feed_m_s=math.inf,
         accel_m_s2=math.inf,
         start_xy_m=start,
-        servo_period_s=T,
-        move_start_s=0.0,
-        move_end_s=0.0,
         axis=axis,
         target_xy_m=target,
     )
@@ -166,8 +163,7 @@ def circle_path(
     [-0.01, 0.0]
     """
     R = _check_positive("radius", radius_m, 1e3, "mm")
-    v = _check_positive("feed", feed_m_s, 1e3, "mm/s", MAX_FEED_M_S)
-    a = _check_positive("acceleration", accel_m_s2, 1e3, "mm/s^2", MAX_ACCEL_M_S2)
+    v, a = _check_feed_accel(feed_m_s, accel_m_s2)
     T = _check_period(servo_period_s)
     start = _check_xy("start_xy_m", start_xy_m)
     sense = 1.0 if _check_direction(direction) == "ccw" else -1.0
@@ -186,10 +182,9 @@ def circle_path(
     # At rest before and after the revolution the reference is exactly the start point.
     xy[:k0 + 1] = start
     xy[k1:] = start
-    n = xy.shape[0]
-    return Reference(
+    return _on_grid(
+        T, k0, k1,
         kind="circle",
-        t_s=np.arange(n) * T,
         xy_m=xy,
         v_m_s=ds[:, None] * tangent,
         a_m_s2=dds[:, None] * tangent - (ds**2 / R)[:, None] * radial,
@@ -198,9 +193,6 @@ def circle_path(
         feed_m_s=v,
         accel_m_s2=a,
         start_xy_m=start,
-        servo_period_s=T,
-        move_start_s=k0 * T,
-        move_end_s=k1 * T,
         direction=direction,
         center_xy_m=center,
         radius_m=R,
@@ -256,8 +248,7 @@ def square_path(
     [[0.0, 0.0], [30.0, 0.0], [30.0, 30.0], [0.0, 30.0]]
     """
     L = _check_positive("side", side_m, 1e3, "mm")
-    v = _check_positive("feed", feed_m_s, 1e3, "mm/s", MAX_FEED_M_S)
-    a = _check_positive("acceleration", accel_m_s2, 1e3, "mm/s^2", MAX_ACCEL_M_S2)
+    v, a = _check_feed_accel(feed_m_s, accel_m_s2)
     T = _check_period(servo_period_s)
     start = _check_xy("start_xy_m", start_xy_m)
     d0, d1 = _dwell_pair(dwell_s)
@@ -276,10 +267,9 @@ def square_path(
     xy = vertices[seg] + s[:, None] * u
     # The end of the last side is put exactly on the start corner.
     xy[k1:] = start
-    n = xy.shape[0]
-    return Reference(
+    return _on_grid(
+        T, k0, k1,
         kind="square",
-        t_s=np.arange(n) * T,
         xy_m=xy,
         v_m_s=ds[:, None] * u,
         a_m_s2=dds[:, None] * u,
@@ -288,9 +278,6 @@ def square_path(
         feed_m_s=v,
         accel_m_s2=a,
         start_xy_m=start,
-        servo_period_s=T,
-        move_start_s=k0 * T,
-        move_end_s=k1 * T,
         direction=direction,
         vertices_m=vertices,
     )
@@ -430,8 +417,7 @@ def make_path(
     check_kind(kind)
     # Feed and acceleration are checked for every kind so a bad command line
     # fails the same way whichever path it asks for.
-    _check_positive("feed", feed_m_s, 1e3, "mm/s", MAX_FEED_M_S)
-    _check_positive("acceleration", accel_m_s2, 1e3, "mm/s^2", MAX_ACCEL_M_S2)
+    _check_feed_accel(feed_m_s, accel_m_s2)
     allowed = {
         "step": ("axis", "settle_s"),
         "circle": ("start_angle_rad", "direction", "dwell_s"),

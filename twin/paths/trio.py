@@ -50,7 +50,7 @@ from twin.paths.profile import (
     _dwell_pair,
     _periods,
 )
-from twin.paths.reference import DEFAULT_DWELL_S, Reference
+from twin.paths.reference import DEFAULT_DWELL_S, Reference, _on_grid
 
 __all__ = ["generate_speed", "trio_circle", "trio_square", "trio_path", "ideal_reference", "point_at"]
 
@@ -189,7 +189,6 @@ def _reference(kind: str, T: float, s_move: np.ndarray, v_move: np.ndarray, n0: 
     """Dwell, the generated move, dwell -> a Reference on the servo grid."""
     s = np.concatenate([np.zeros(n0), s_move, np.full(n1, s_move[-1])])
     spd = np.concatenate([np.zeros(n0), v_move, np.zeros(n1)])
-    n = s.shape[0]
     xy, tangent = _shape_point(kind, size, geometry, s)
     k0, k1 = n0, n0 + s_move.shape[0] - 1
     xy[: k0 + 1] = start
@@ -201,9 +200,8 @@ def _reference(kind: str, T: float, s_move: np.ndarray, v_move: np.ndarray, n0: 
     if kind == "circle":
         radial = (xy - geometry["center_xy_m"]) / size
         acc = acc - (ahead**2 / size)[:, None] * radial
-    return Reference(kind=kind, t_s=np.arange(n) * T, xy_m=xy, v_m_s=vel, a_m_s2=acc, s_m=s, size_m=size,
-                     feed_m_s=speed, accel_m_s2=accel, start_xy_m=start, servo_period_s=T,
-                     move_start_s=k0 * T, move_end_s=k1 * T, **geometry)
+    return _on_grid(T, k0, k1, kind=kind, xy_m=xy, v_m_s=vel, a_m_s2=acc, s_m=s, size_m=size, feed_m_s=speed,
+                    accel_m_s2=accel, start_xy_m=start, **geometry)
 
 
 def trio_circle(radius_m: float, speed_m_s: float, accel_m_s2: float, start_xy_m: Sequence[float],
