@@ -151,8 +151,36 @@ class SpeedEstimator:
         return out
 
 
-class _Runtime:
-    """What both controllers share: period, limit, speed estimate, friction feed-forward."""
+class _Clamped:
+    """What every runtime loop commanding volts shares: its period, its limit and the clamped output.
+
+    A subclass sets ``_T`` (s) and ``_lim`` (V) when it is made and ends each
+    tick with ``return self._emit(u_x, u_y, out)``.
+    """
+
+    @property
+    def servo_period_s(self) -> float:
+        """Servo period T, s."""
+        return self._T
+
+    @property
+    def u_limit_v(self) -> float:
+        """Command limit, V (the output is clamped to +-u_limit_v)."""
+        return self._lim
+
+    def _emit(self, u_x: float, u_y: float, out: np.ndarray | None) -> np.ndarray:
+        lim = self._lim
+        u_x = lim if u_x > lim else (-lim if u_x < -lim else u_x)
+        u_y = lim if u_y > lim else (-lim if u_y < -lim else u_y)
+        if out is None:
+            return np.array((u_x, u_y))
+        out[0] = u_x
+        out[1] = u_y
+        return out
+
+
+class _Runtime(_Clamped):
+    """What both controllers share: period and limit (checked here), speed estimate, friction feed-forward."""
 
     def __init__(
         self,
@@ -174,16 +202,6 @@ class _Runtime:
         self._ff_x, self._ff_y = _pair_nonneg("friction_ff_v", friction_ff_v, "V")
         self._inv_smooth = 1.0 / _positive("ff_smooth_rad_s", ff_smooth_rad_s, "rad/s")
 
-    @property
-    def servo_period_s(self) -> float:
-        """Servo period T, s."""
-        return self._T
-
-    @property
-    def u_limit_v(self) -> float:
-        """Command limit, V (the output is clamped to +-u_limit_v)."""
-        return self._lim
-
     def _ff(self, omega_ref_rad_s: Any) -> tuple[float, float, float, float]:
         """Reference speeds and the friction feed-forward, as floats."""
         if omega_ref_rad_s is None:
@@ -193,16 +211,6 @@ class _Runtime:
         ff_x = self._ff_x * math.tanh(wr_x * self._inv_smooth) if self._ff_x else 0.0
         ff_y = self._ff_y * math.tanh(wr_y * self._inv_smooth) if self._ff_y else 0.0
         return wr_x, wr_y, ff_x, ff_y
-
-    def _emit(self, u_x: float, u_y: float, out: np.ndarray | None) -> np.ndarray:
-        lim = self._lim
-        u_x = lim if u_x > lim else (-lim if u_x < -lim else u_x)
-        u_y = lim if u_y > lim else (-lim if u_y < -lim else u_y)
-        if out is None:
-            return np.array((u_x, u_y))
-        out[0] = u_x
-        out[1] = u_y
-        return out
 
 
 class StateFeedback(_Runtime):

@@ -26,11 +26,13 @@ from typing import Any, Sequence
 import numpy as np
 
 from controllers.errors import ControllerError
+from controllers.runtime import _Clamped
 
 __all__ = ["DiscreteTF", "TransferLoop"]
 
 
 def _coefficients(name: str, values: Any) -> np.ndarray:
+    """``values`` as a flat float array; refused in one sentence if not numbers, empty or not finite."""
     try:
         a = np.array(values, dtype=float).reshape(-1)
     except (TypeError, ValueError):
@@ -109,7 +111,7 @@ class DiscreteTF:
         return num / den
 
 
-class TransferLoop:
+class TransferLoop(_Clamped):
     """Per-axis discrete transfer functions on the position error, command in volts.
 
     ctrl = TransferLoop(tf_x, tf_y, error_scale=(sx, sy), servo_period_s=1e-4, u_limit_v=10.0, ...)
@@ -181,16 +183,6 @@ class TransferLoop:
         self.reset()
 
     @property
-    def servo_period_s(self) -> float:
-        """The sample time, s."""
-        return self._T
-
-    @property
-    def u_limit_v(self) -> float:
-        """Command limit, V."""
-        return self._lim
-
-    @property
     def error_scale(self) -> tuple[float, float]:
         """The controller's error unit per motor radian (x, y)."""
         return self._scale
@@ -244,11 +236,4 @@ class TransferLoop:
         if omega_ref_rad_s is not None and (self._ff[0] or self._ff[1]):
             u_x += self._ff[0] * math.tanh(float(omega_ref_rad_s[0]) * self._inv_smooth)
             u_y += self._ff[1] * math.tanh(float(omega_ref_rad_s[1]) * self._inv_smooth)
-        lim = self._lim
-        u_x = lim if u_x > lim else (-lim if u_x < -lim else u_x)
-        u_y = lim if u_y > lim else (-lim if u_y < -lim else u_y)
-        if out is None:
-            return np.array((u_x, u_y))
-        out[0] = u_x
-        out[1] = u_y
-        return out
+        return self._emit(u_x, u_y, out)

@@ -25,7 +25,7 @@ from typing import Sequence
 import numpy as np
 
 from controllers.errors import ControllerError
-from controllers.transfer import DiscreteTF
+from controllers.transfer import DiscreteTF, _coefficients
 
 __all__ = ["DISCRETISATIONS", "pid_tf", "lead_lag_integral_tf", "discretise", "continuous_poly"]
 
@@ -46,12 +46,7 @@ def _finite(name: str, value: float, *, positive: bool = False, non_negative: bo
 
 def continuous_poly(name: str, values: Sequence[float]) -> np.ndarray:
     """A polynomial in ``s`` (highest power first) with its leading zeros dropped; refused if empty, not finite or zero."""
-    try:
-        a = np.array(values, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise ControllerError(f"{name} must be a list of numbers; got {values!r}") from None
-    if a.size == 0 or not np.all(np.isfinite(a)):
-        raise ControllerError(f"{name} must be a non-empty list of finite numbers; got {a.tolist()!r}")
+    a = _coefficients(name, values)
     nz = np.flatnonzero(a)
     if nz.size == 0:
         raise ControllerError(f"{name} must not be all zeros")
