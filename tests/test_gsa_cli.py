@@ -167,3 +167,12 @@ def test_bad_studies_are_one_line_exit_2_and_leave_no_files(run_cli, tmp_path, m
         assert code == 2 and out == "", (args, err)
         assert err.startswith("twin: error: ") and err.count("\n") == 1 and re.search(message, err), (args, err)
     assert list(tmp_path.iterdir()) == []  # not even the default logs/ folder
+
+
+def test_the_progress_bar_names_the_study(run_cli, tmp_path):
+    code, _, err = run_cli("sensitivity", "--method", "morris", "--n", "2", "--param", "coulomb_n=0:20", "--controller",
+                           "servo-designed", "--size-mm", "2", "--no-rrd", "--no-plots", "--out", tmp_path / "s.csv")
+    assert code == 0, err
+    lines = err.splitlines()
+    assert lines and all(ln.startswith("twin sensitivity [") for ln in lines), err
+    assert lines[-1].startswith("twin sensitivity [" + "#" * 30 + "] 6/6 points")

@@ -43,7 +43,8 @@ def _cmd(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
     try:
         result = sensitivity(params, study, args.out, model=load_design_model(args), plots=not args.no_plots,
                              rrd=False if args.no_rrd else (args.rrd or True), workers=args.workers,
-                             scheduler=args.scheduler, force=args.force, progress=sw.Progress(enabled=not args.quiet),
+                             scheduler=args.scheduler, force=args.force,
+                             progress=sw.Progress(enabled=not args.quiet, label="twin sensitivity"),
                              notify=lambda text: print(f"twin: note: {text}", file=sys.stderr, flush=True))
     except KeyboardInterrupt:
         print(f"twin: sensitivity study interrupted; the finished runs are saved in "
