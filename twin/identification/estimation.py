@@ -166,45 +166,16 @@ def identify(
 
     Notes
     -----
-    Per axis (X shown; Y is the same with the inputs swapped) the zero-order
-    hold of the model over one sample period ``T``, with ``φ = exp(−T/T_M)``,
-    ``α = T_M (1 − φ)`` and ``w[k] = K_M (u[k] − f s[k]) + k T_M v[k]``, is::
-
-        ω[k+1] = φ ω[k] + (1 − φ) w[k]
-        θ[k+1] = θ[k] + α ω[k] + (T − α) w[k]
-        y[k]   = θ[k] + d ω[k]
-
-    where ``v`` is the other axis' command, ``s`` the sign of the speed over
-    the interval (from the measured angles, 0 within 1.5 counts) and ``d`` a
-    timing offset between the encoder sampling and the command.
-
-    (a) Eliminating ω, the increments ``Δ[k] = y[k+1] − y[k]`` obey the
-    linear regression ``Δ[k] = φ Δ[k−1] + p1 u[k] + p2 u[k−1] + p3 v[k] +
-    p4 v[k−1] + p5 s[k] + p6 s[k−1]``, solved by least squares; then
-    ``T_M = −T/ln φ``, ``K_M = (p1 + p2)/((1 − φ) T)``, ``k T_M = (p3 +
-    p4)/((1 − φ) T)``, ``f = −(p5 + p6)/(p1 + p2)``, and ``d`` from the split
-    of ``p1`` and ``p2``. The equation error is coloured and correlated with
-    ``Δ[k−1]``, so (a) is biased by the encoder quantisation (percent level).
-
-    (b) Output error: ``(K_M, T_M, k, f, d)`` minimise ``Σ (y_model −
-    y_measured)²`` with :func:`scipy.optimize.least_squares`, started from
-    (a), the model run from the inputs over segments of ``segment_s``, each
-    segment with its own initial angle and speed. Those enter linearly and
-    are eliminated exactly for each trial of the others (variable
-    projection). Output error is consistent under white measurement noise;
-    the segments stop the angle error from friction that the Coulomb term
-    does not capture (stiction, creep) from integrating over the whole
-    record. The standard errors are ``sqrt(diag((JᵀJ)⁻¹) · SSR/(N − p))``
-    with ``J`` the Jacobian at the optimum and ``p`` counting the initial
-    states; they assume white residuals and are optimistic when the
-    residual tests fail.
-
-    Last, an autoregressive noise model ``A(q) e = ε`` of order
-    ``noise_order`` is fitted by least squares to the simulation error of the
-    identified model on the same data (a two-stage Box–Jenkins model): its
-    one-step prediction errors ``ε`` are what :func:`validate` tests for
-    whiteness and independence, as MATLAB's ``resid`` does for a model with
-    a noise model.
+    Two stages (the derivation: ``docs/identification.md`` section 3):
+    (a) least squares on the increments of the zero-order-hold model, which
+    eliminates the speed (biased at the percent level by the quantisation);
+    (b) output error from (a) with :func:`scipy.optimize.least_squares` over
+    segments of ``segment_s``, each segment's initial angle and speed
+    eliminated exactly (variable projection). The standard errors are
+    ``sqrt(diag((JᵀJ)⁻¹) · SSR/(N − p))``: optimistic when the residual tests
+    fail. Last, an autoregressive noise model of order ``noise_order`` on the
+    simulation error (two-stage Box–Jenkins), whose one-step prediction
+    errors :func:`validate` tests, as MATLAB's ``resid`` does.
     """
     import dataclasses
 

@@ -249,31 +249,12 @@ def run_experiment(
     Notes
     -----
     PRBS and multisine run under a weak proportional position loop around
-    home, ``u = r − K_p θ``, and the identification uses the total command
-    ``u`` actually applied. Open loop, friction and any drive offset turn the
-    zero-mean excitation into a random walk of the position that leaves the
-    travel; a loop crossing over at 3 rad/s (0.5 Hz), far below the drive
-    poles (1/T_M = 41 and 88 rad/s on the paper's machine), bounds it while
-    the command stays dominated by the excitation. The loop feeds the
-    measured angle back into ``u``, so whatever the model does not explain
-    (encoder noise; friction at reversals) correlates with the input: the
-    classic closed-loop bias of output-error methods. With encoder noise of
-    5e-4 rad that share of ``u`` is 6e-5 V against 6 V of excitation; with
-    friction the unexplained angle is 100 times larger, and a loop stronger
-    than about 4 rad/s visibly biases the coupling gains, so the loop stays
-    weak and the amplitude, not the loop, is lowered to keep the travel.
-
-    Under the loop a PRBS of amplitude ``A`` and clock ``T_c`` gives a
-    position of standard deviation about ``σ = A K_M sqrt(T_c / (2 ω_c))``;
-    by default the amplitude of an axis is lowered until ``3σ`` fits in
-    80 % of the smaller side of its travel.
-
-    The PRBS clock of 4 T_M lets the drive nearly settle within each bit,
-    so the speed spends most of the record near ``±K_M A`` and reverses
-    once per sign change of the command: Coulomb friction is then a
-    well-determined offset rather than a stick-slip process, and the
-    reversals, where friction is least well modelled, are a small part of
-    the data.
+    home, ``u = r − K_p θ`` (crossover 3 rad/s, far below the drive poles),
+    which keeps the zero-mean excitation from walking out of the travel; the
+    identification uses the total command ``u`` applied. Why the loop stays
+    weak, how the PRBS amplitude is sized (``3σ`` of the position within
+    80 % of the travel) and why the clock is 4 T_M: ``docs/identification.md``
+    sections 2 and 4.
     """
     from twin.sim import Twin
 
