@@ -1,5 +1,6 @@
 """Friction sweeps: a grid of closed-loop runs, in parallel, resumable and loss-free.
 
+outcome = friction_sweep(spec_from_sources("examples/sweep.toml"), machine, "logs/sweep.parquet", workers=2)
 result = run_sweep(spec, prepare_context(spec, params, designs), "logs/sweep.parquet", workers=2)
 result = run_points(points, ctx, "logs/study.parquet", spec=..., task=..., columns=...)   # any study
 
@@ -30,7 +31,9 @@ The pieces, in the order the data flows:
   always a complete, readable file, and re-running the same sweep on the same
   file runs only the points that are missing (:mod:`twin.sweep.store`).
 - :func:`run_points` — the engine, for any list of points; :func:`run_sweep`
-  runs a grid on it with its plots and recording. SIGINT and SIGTERM stop it
+  runs a grid on it with its plots and recording; :func:`friction_sweep`
+  (:mod:`twin.sweep.study`) is all of ``twin sweep``: the checks, the
+  designs, the run, a typed :class:`SweepOutcome`. SIGINT and SIGTERM stop it
   within a second, every finished row saved (:mod:`twin.sweep.engine`).
 
 Friction of a point
