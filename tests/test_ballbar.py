@@ -92,6 +92,11 @@ def test_a_circle_leaving_the_travel_or_an_overshoot_too_short_is_refused_before
         from twin.iso230.run import build_motions
 
         build_motions(GantryParams(), 0.05, [1e-5])
+    # Feeds and accelerations are bounded as on every path (their squares overflowed the profile).
+    with pytest.raises(PathError, match=r"feed must be at most 1e\+06 mm/s; got 1e\+07 mm/s"):
+        ballbar_motion(R, 1e4, 0.5, (0.0, 0.0), 1e-3)
+    with pytest.raises(PathError, match=r"acceleration must be at most 1e\+09 mm/s\^2; got 1e\+10 mm/s\^2"):
+        ballbar_motion(R, FEED, 1e7, (0.0, 0.0), 1e-3)
 
 
 # --- the machine without faults --------------------------------------------------------------------------

@@ -40,7 +40,8 @@ from typing import Sequence
 import numpy as np
 
 from twin.errors import PathError
-from twin.paths.profile import _check_period, _check_positive, _check_xy, _move_profile, _periods, _plan_move
+from twin.paths.profile import (_check_feed_accel, _check_period, _check_positive, _check_xy, _move_profile, _periods,
+                                 _plan_move)
 from twin.geometry import Arc, Geometry
 from twin.paths.reference import Reference, _on_grid
 from twin.paths.shapes import check_travel_geometry
@@ -199,8 +200,7 @@ def ballbar_motion(
     (['ccw', 'cw'], 0.01)
     """
     R = _check_positive("radius", radius_m, 1e3, "mm")
-    v = _check_positive("feed", feed_m_s, 1e3, "mm/s")
-    a = _check_positive("acceleration", accel_m_s2, 1e3, "mm/s^2")
+    v, a = _check_feed_accel(feed_m_s, accel_m_s2)
     T = _check_period(servo_period_s)
     depth = _check_positive("feed-in depth", feed_in_m, 1e3, "mm")
     ov_deg = _check_positive("overshoot", overshoot_deg, 1.0, "deg")
