@@ -128,16 +128,16 @@ def test_the_indices_table_plots_and_recording_hold_the_results_indices(study):
 def _read(path):
     """A recording's bar charts (values), temporal row counts and text documents, by entity.
 
-    Rerun's reader gives a BarChart's tensor as a union column, which twin.recording_reader.read_back does not convert.
+    The bars through twin.recording_reader.read_back (a BarChart's tensor as Rerun's Python values).
     """
-    from twin.recording_reader import rrd_reader
+    from twin.recording_reader import read_back, rrd_reader
 
-    bars, rows, texts = {}, {}, {}
+    bars = {e: cols["BarChart:values"][-1][0]["buffer"] for e, cols in read_back(path).items()
+            if "BarChart:values" in cols}
+    rows, texts = {}, {}
     for chunk in rrd_reader(path).stream():
         entity = chunk.entity_path.lstrip("/")
         batch = chunk.to_record_batch()
-        if "BarChart:values" in batch.schema.names:
-            bars[entity] = batch.column("BarChart:values").to_pylist()[-1][0]["buffer"]
         if "TextDocument:text" in batch.schema.names:
             texts[entity] = batch.column("TextDocument:text").to_pylist()[-1][0]
         if not chunk.is_static:

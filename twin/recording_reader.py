@@ -27,6 +27,9 @@ def _column_to_numpy(col):
     offsets = np.asarray(col.offsets)
     values = col.flatten()
     lengths = np.diff(offsets)
+    if pa.types.is_union(values.type) or pa.types.is_struct(values.type):
+        # A tensor's buffer (BarChart:values) comes as a union of typed buffers: the rows as Python values.
+        return col.to_pylist()
     if pa.types.is_list(values.type) or pa.types.is_large_list(values.type):
         # Nested lists (e.g. line strips): each row is a list of arrays.
         inner_rows = _column_to_numpy(values)
@@ -83,7 +86,8 @@ def read_back(path_rrd) -> dict[str, dict[str, object]]:
         ``"TextDocument:text"``, AnyValues keys, ...). Temporal entities also
         have ``"time_s"`` (s) and ``"rows"`` (their row count). A column with
         one value per row is an (N,) or (N, k) array; otherwise a list with
-        one entry per row.
+        one entry per row (a tensor such as ``BarChart:values`` as Rerun's
+        Python values: ``[{"shape": ..., "buffer": [...]}]`` per row).
 
     Raises
     ------
