@@ -151,15 +151,10 @@ def representative_runs(prep: PreparedStudy, analyses) -> tuple[list, str]:
 
 
 def check_executor(workers: int | None, scheduler: str | None) -> None:
-    """Refuse, before any work, local workers beside a Dask scheduler, a worker count outside 0..64, a bad address."""
-    if scheduler is not None and workers is not None:
-        raise StudyError("--workers and --scheduler exclude each other: the Dask cluster has its own workers")
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or not 0 <= workers <= 64):
-        raise StudyError(f"--workers must be from 0 (in this process) to 64; got {workers!r}")
-    if scheduler is not None:
-        from twin.sweep import parse_scheduler
+    """:func:`twin.sweep.executors.check_executor`, refusing with a :class:`StudyError`."""
+    from twin.sweep.executors import check_executor as check
 
-        parse_scheduler(scheduler)
+    check(workers, scheduler, error=StudyError)
 
 
 def sensitivity(machine, study, out: str | Path | None = None, *, model=None, plots: bool = True,

@@ -95,6 +95,21 @@ def parse_scheduler(address: str) -> str:
     return f"tcp://{host}:{port}"
 
 
+MAX_WORKERS = 64
+"""The most local worker processes a sweep or study starts."""
+
+
+def check_executor(workers: int | None, scheduler: str | None, *, error: type[TwinError] = TwinError) -> None:
+    """Refuse, before any work, local workers beside a Dask scheduler, a worker count outside 0..64, a bad address."""
+    if scheduler is not None and workers is not None:
+        raise error("--workers and --scheduler exclude each other: the Dask cluster has its own workers")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                or not 0 <= workers <= MAX_WORKERS):
+        raise error(f"--workers must be from 0 (in this process) to {MAX_WORKERS}; got {workers!r}")
+    if scheduler is not None:
+        parse_scheduler(scheduler)
+
+
 def stop_pool(pool: cf.ProcessPoolExecutor, grace_s: float = 0.5) -> None:
     """Stop a local pool now: cancel what waits, terminate its workers, kill any still alive after ``grace_s``.
 

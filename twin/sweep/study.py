@@ -19,7 +19,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 from twin.errors import TwinError
 from twin.sweep.engine import Progress, SweepResult, interrupts, run_sweep, sweep_outputs
-from twin.sweep.executors import parse_scheduler
+from twin.sweep.executors import check_executor
 from twin.sweep.report import summary_text
 from twin.sweep.spec import FRICTION_KEYS, GRID_KEYS, SweepSpec, load_experiment, spec_from_mapping
 from twin.sweep.store import check_files
@@ -28,7 +28,6 @@ from twin.sweep.worker import COLUMN_NAMES, prepare_context, prepare_designs
 
 DEFAULT_OUT = Path("logs") / "sweep.parquet"
 """Where a sweep writes when no ``out`` is given (the folder is made after every input check)."""
-MAX_WORKERS = 64
 
 
 def spec_from_sources(config: str | Path | None = None, grid: Mapping[str, Any] | None = None,
@@ -164,12 +163,7 @@ def friction_sweep(spec: SweepSpec, params, out: str | Path | None = None, *, mo
     """
     params = getattr(params, "params", params)  # a twin.Machine or its parameters
     with interrupts():
-        if scheduler is not None and workers is not None:
-            raise TwinError("--workers and --scheduler exclude each other: the Dask cluster has its own workers")
-        if workers is not None and not (isinstance(workers, int) and 0 <= workers <= MAX_WORKERS):
-            raise TwinError(f"--workers must be from 0 (in this process) to {MAX_WORKERS}; got {workers}")
-        if scheduler is not None:
-            parse_scheduler(scheduler)
+        check_executor(workers, scheduler)
         target = Path(out) if out is not None else DEFAULT_OUT
         table_format(target)
         rrd_path = (target.with_suffix(".rrd") if rrd is True else Path(rrd)) if rrd not in (None, False) else None
