@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import sys
 from pathlib import Path
+from typing import Iterator
 
 import numpy as np
 
@@ -86,3 +89,31 @@ def names(text: str) -> list[str]:
     if not vals:
         raise argparse.ArgumentTypeError(f"expected comma-separated names; got {text!r}")
     return vals
+
+
+def note(text: str) -> None:
+    """A ``twin: note:`` line on stderr (a long command's news, such as a resumed sweep)."""
+    print(f"twin: note: {text}", file=sys.stderr, flush=True)
+
+
+@contextlib.contextmanager
+def resumable(what: str, rows: str, out) -> Iterator[None]:
+    """Inside, any sequence of Ctrl-C or SIGTERM stops a resumable command once, cleanly, saying where its rows are.
+
+    with resumable("sweep", "points", args.out or DEFAULT_OUT): ...
+    """
+    import signal
+
+    from twin.sweep import interrupts
+
+    try:
+        with interrupts():
+            yield
+    except KeyboardInterrupt:
+        print(f"twin: {what} interrupted; the finished {rows} are saved in {str(out)!r} and its database "
+              f"(run the same command again to finish it)", file=sys.stderr)
+        # The process is ending: later signals must not kill it while the interpreter shuts down (Python
+        # restores the default handlers then, but keeps SIG_IGN), so its exit code stays 130 or 143.
+        for s in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(s, signal.SIG_IGN)
+        raise

@@ -3,33 +3,17 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from typing import Any
 
-from twin.cli.common import load_design_model, names, seed
+from twin.cli.common import load_design_model, names, note, resumable, seed
 
 
 def cmd(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
-    import signal
-
-    from twin import sweep as sw
-
-    try:
-        with sw.interrupts():  # any sequence of Ctrl-C or SIGTERM stops the study once, every finished run saved
-            return _cmd(args)
-    except KeyboardInterrupt:
-        for s in (signal.SIGINT, signal.SIGTERM):  # the process is ending: keep its exit code 130 or 143
-            signal.signal(s, signal.SIG_IGN)
-        raise
-
-
-def _cmd(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
     from twin import sweep as sw
     from twin.gsa import sensitivity, study_from_sources
     from twin.gsa.twin_study import DEFAULT_OUT
     from twin.params import load_params
 
-    params = load_params(args.params)
     overrides = {k: getattr(args, k) for k in ("method", "n", "num_levels", "controller", "friction_comp", "path",
                                                 "size_mm", "feed_mm_s", "accel_mm_s2", "kpi", "seed",
                                                 "ff_smooth_rad_s", "resamples", "ci_width", "screen")}
@@ -39,18 +23,13 @@ def _cmd(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
         from twin.gcode.program import sweep_path_name
 
         overrides["path"] = sweep_path_name(args.gcode, args.planner)
-    study = study_from_sources(args.config, overrides, params=args.param or ())
-    try:
+    with resumable("sensitivity study", "runs", args.out or DEFAULT_OUT):
+        params = load_params(args.params)
+        study = study_from_sources(args.config, overrides, params=args.param or ())
         result = sensitivity(params, study, args.out, model=load_design_model(args), plots=not args.no_plots,
                              rrd=False if args.no_rrd else (args.rrd or True), workers=args.workers,
                              scheduler=args.scheduler, force=args.force,
-                             progress=sw.Progress(enabled=not args.quiet, label="twin sensitivity"),
-                             notify=lambda text: print(f"twin: note: {text}", file=sys.stderr, flush=True))
-    except KeyboardInterrupt:
-        print(f"twin: sensitivity study interrupted; the finished runs are saved in "
-              f"{str(args.out or DEFAULT_OUT)!r} and its database (run the same command again to finish it)",
-              file=sys.stderr)
-        raise
+                             progress=sw.Progress(enabled=not args.quiet, label="twin sensitivity"), notify=note)
     return result.to_dict(), result.text()
 
 

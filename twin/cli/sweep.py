@@ -3,38 +3,25 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from typing import Any
 
-from twin.cli.common import floats, load_design_model, names, seed
+from twin.cli.common import floats, load_design_model, names, note, resumable, seed
 
 
 def cmd(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
-    import signal
-
     from twin import sweep as sw
     from twin.params import load_params
 
     friction = {(f"{ax}.{k}" if ax else k): getattr(args, f"{ax}_{k}" if ax else k)
                 for k in sw.FRICTION_KEYS for ax in ("", "x", "y")}
-    try:
-        with sw.interrupts():  # from here on, any sequence of Ctrl-C or SIGTERM stops the command once, cleanly
-            params = load_params(args.params)
-            spec = sw.spec_from_sources(args.config, {k: getattr(args, k) for k in sw.GRID_KEYS}, friction,
-                                        gcode=(args.gcode, args.planner) if args.gcode else None)
-            outcome = sw.friction_sweep(
-                spec, params, args.out, model=load_design_model(args), plots=not args.no_plots,
-                rrd=False if args.no_rrd else (args.rrd or True), workers=args.workers, scheduler=args.scheduler,
-                force=args.force, progress=sw.Progress(enabled=not args.quiet),
-                notify=lambda text: print(f"twin: note: {text}", file=sys.stderr, flush=True))
-    except KeyboardInterrupt:
-        print(f"twin: sweep interrupted; the finished points are saved in {str(args.out or sw.DEFAULT_OUT)!r} and its "
-              f"database (run the same command again to finish it)", file=sys.stderr)
-        # The process is ending: later signals must not kill it while the interpreter shuts down (Python
-        # restores the default handlers then, but keeps SIG_IGN), so its exit code stays 130 or 143.
-        for s in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(s, signal.SIG_IGN)
-        raise
+    with resumable("sweep", "points", args.out or sw.DEFAULT_OUT):
+        params = load_params(args.params)
+        spec = sw.spec_from_sources(args.config, {k: getattr(args, k) for k in sw.GRID_KEYS}, friction,
+                                    gcode=(args.gcode, args.planner) if args.gcode else None)
+        outcome = sw.friction_sweep(
+            spec, params, args.out, model=load_design_model(args), plots=not args.no_plots,
+            rrd=False if args.no_rrd else (args.rrd or True), workers=args.workers, scheduler=args.scheduler,
+            force=args.force, progress=sw.Progress(enabled=not args.quiet), notify=note)
     return outcome.to_dict(), outcome.text()
 
 
