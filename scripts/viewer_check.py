@@ -281,6 +281,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=ROOT / "logs" / "viewer.png", help="screenshot path")
     ap.add_argument("--copy-to", type=Path, help="also copy the screenshot here when the check passes")
     ap.add_argument("--timeout", type=float, default=120.0, help="give up after this many seconds")
+    ap.add_argument("--until", choices=("stable", "pass"), default="stable",
+                    help="stop once every check passes on a screenshot that no longer changes (stable, for a"
+                         " clean screenshot), or on the first screenshot where every check passes (pass)")
     ap.add_argument("--chromium", help="Chromium executable (default: chromium on PATH)")
     args = ap.parse_args(argv)
 
@@ -339,7 +342,7 @@ def main(argv: list[str] | None = None) -> int:
                     f"changed pixels {'-' if change is None else f'{100 * change:.2f} %'}",
                     flush=True,
                 )
-                if passed and stable:
+                if passed and (stable or args.until == "pass"):
                     break
             else:
                 passed = False

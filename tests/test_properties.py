@@ -432,7 +432,7 @@ def test_the_sweep_grid_parser_answers_anything_with_a_grid_or_one_data_error(da
 STORE_WRITER = '''
 import sys, time
 from dataclasses import dataclass
-from twin import sweep as sw
+from twin.engine.run import run_points  # the engine alone: a writer starts in a third of the time of twin.sweep
 from twin.errors import TwinError
 
 COLS = (("point_id", "string"), ("index", "int64"), ("error", "string"), ("sweep", "string"),
@@ -467,7 +467,7 @@ def failed(ctx, p, message):
 
 
 def run(sweep, n, force):
-    return sw.run_points([Point(i) for i in range(n)], Ctx(sweep), "t.csv", spec={"sweep": sweep, "n": n},
+    return run_points([Point(i) for i in range(n)], Ctx(sweep), "t.csv", spec={"sweep": sweep, "n": n},
                          task=task, failed=failed, columns=COLS, workers=0, force=force)
 
 

@@ -4,7 +4,7 @@ Runs ``scripts/viewer_check.py`` (in its own process, so that the web
 viewer's server ends with it): it writes every controller's run on a circle
 to ``logs/viewer_check.rrd``, serves it with Rerun's bundled web viewer,
 waits through the DevTools protocol until the viewer has drawn, and checks
-the screenshot (kept as ``logs/viewer.png``). Takes 20-60 s (software
+the screenshot (kept as ``logs/viewer.png``), stopping at the first screenshot where every check passes. Takes 20-40 s (software
 rendering), hence ``slow``; skipped only when no Chromium is installed.
 """
 
@@ -27,7 +27,7 @@ def test_recording_is_drawn_by_the_web_viewer():
     out = ROOT / "logs" / "viewer.png"
     proc = subprocess.run(
         [sys.executable, str(ROOT / "scripts" / "viewer_check.py"), "--out", str(out), "--chromium", CHROMIUM,
-         "--timeout", "240"],
+         "--timeout", "240", "--until", "pass"],
         capture_output=True, text=True, timeout=300, cwd=ROOT,
     )
     report = proc.stdout + proc.stderr
