@@ -51,7 +51,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-WIDTH, HEIGHT = 1600, 900
+WIDTH, HEIGHT = 1600, 900  # the window, px (--size)
 
 # Chromium in a container: software GL (SwiftShader through ANGLE), no
 # sandbox when root, /dev/shm may be small, nothing of a first-run UI.
@@ -68,7 +68,6 @@ CHROMIUM_FLAGS = [
     "--disable-background-networking",
     "--mute-audio",
     "--hide-scrollbars",
-    f"--window-size={WIDTH},{HEIGHT}",
 ]
 
 
@@ -100,7 +99,8 @@ class DevTools:
 
         self._stderr = open(stderr_path, "wb")
         self.proc = subprocess.Popen(
-            [chromium, *CHROMIUM_FLAGS, *extra_flags, "--remote-debugging-pipe", "about:blank"],
+            [chromium, *CHROMIUM_FLAGS, f"--window-size={WIDTH},{HEIGHT}", *extra_flags, "--remote-debugging-pipe",
+             "about:blank"],
             preexec_fn=child_fds,
             close_fds=False,
             stdin=subprocess.DEVNULL,
@@ -183,9 +183,9 @@ def make_demo_recording(path: Path) -> tuple[Path, list[str]]:
     """Every controller on the circle R = 10 mm at the default feed, in one file (as ``twin reproduce`` writes it)."""
     import twin
     from twin.api import DEFAULT_FEED_MM_S, build_path
+    from twin.loop.recording import write_recording
     from twin.loop.registry import CONTROLLERS, Design
     from twin.machine.params import GantryParams
-    from twin.loop.recording import write_recording
 
     params = GantryParams()
     designs = Design.of(None, params)
@@ -276,16 +276,23 @@ def find_chromium(explicit: str | None) -> str | None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    global WIDTH, HEIGHT
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--rrd", type=Path, help="recording to show (default: write a demo recording under logs/)")
     ap.add_argument("--out", type=Path, default=ROOT / "logs" / "viewer.png", help="screenshot path")
     ap.add_argument("--copy-to", type=Path, help="also copy the screenshot here when the check passes")
     ap.add_argument("--timeout", type=float, default=120.0, help="give up after this many seconds")
+    ap.add_argument("--size", default=f"{WIDTH}x{HEIGHT}", help="the window, WIDTHxHEIGHT px (software rendering"
+                    " costs in proportion to its area)")
     ap.add_argument("--until", choices=("stable", "pass"), default="stable",
                     help="stop once every check passes on a screenshot that no longer changes (stable, for a"
                          " clean screenshot), or on the first screenshot where every check passes (pass)")
     ap.add_argument("--chromium", help="Chromium executable (default: chromium on PATH)")
     args = ap.parse_args(argv)
+    try:
+        WIDTH, HEIGHT = (int(v) for v in args.size.lower().split("x"))
+    except ValueError:
+        ap.error(f"--size must be WIDTHxHEIGHT in px, e.g. 1600x900; got {args.size!r}")
 
     chromium = find_chromium(args.chromium)
     if chromium is None:

@@ -44,5 +44,5 @@ def test_the_notebook_runs_and_says_what_the_api_says(executed):
     fit_x, fit_y = map(float, re.search(r"pole-placement: fit X ([\d.]+) %, Y ([\d.]+) %", text).groups())
     assert 85 < fit_x < 100 and 85 < fit_y < 100
     # The ballbar block printed is the API's own text for the same test.
-    bb = twin.ballbar(twin.Machine(), "servo-designed", radius_mm=20, feeds_mm_s=(20,))
+    bb = twin.ballbar(twin.Machine(), "servo-designed", radius_mm=20, feeds_mm_s=(50,))
     assert bb.text() in text

@@ -27,7 +27,7 @@ def test_recording_is_drawn_by_the_web_viewer():
     out = ROOT / "logs" / "viewer.png"
     proc = subprocess.run(
         [sys.executable, str(ROOT / "scripts" / "viewer_check.py"), "--out", str(out), "--chromium", CHROMIUM,
-         "--timeout", "240", "--until", "pass"],
+         "--timeout", "240", "--until", "pass", "--size", "1200x675"],
         capture_output=True, text=True, timeout=300, cwd=ROOT,
     )
     report = proc.stdout + proc.stderr
