@@ -167,31 +167,24 @@ def run_closed_loop(
     omega_ref = path.v_m_s / r
     lim = params.drive.command_limit_v
 
-    # Hot path: per tick only scalar reads, one controller call and one
-    # mj_step of T/h steps; the state is logged as whole rows and split after.
-    qlog = np.empty((n, tw.model.nq))
-    vlog = np.empty((n, tw.model.nv))
+    # Hot path (Twin.run_ticks): per tick one state copy, one controller call and one mj_step of T/h steps;
+    # the state is logged as whole rows and split after.
+    nq = tw.model.nq
+    state = np.empty((n, nq + tw.model.nv))
     theta_meas = np.empty((n, 2))
     u_dem = np.empty((n, 2))
-    qpos, qvel = tw.data.qpos, tw.data.qvel
-    read, tick = tw.read_feedback, tw.tick
-    k = 0
-    # Row views made once (iterating the arrays), not indexed per tick.
-    rows = zip(qlog, vlog, theta_meas, theta_ref, omega_ref, u_dem)
     try:
-        for k, (q_row, v_row, meas_row, ref_row, wref_row, u_row) in enumerate(rows):
-            q_row[:] = qpos
-            v_row[:] = qvel
-            controller(read(meas_row), ref_row, wref_row, out=u_row)
-            tick(u_row)
+        tw.run_ticks(controller, theta_ref, omega_ref, state, theta_meas, u_dem)
     except SimulationError as exc:
-        th = qlog[k, tw.rotor_qpos_index]
-        om = vlog[k, tw.rotor_qvel_index]
+        k = exc.tick
+        th = state[k, tw.rotor_qpos_index]
+        om = state[k, nq + tw.rotor_qvel_index]
         raise SimulationError(
             f"{name} on the {path.kind} path: {exc}; last good state at t = {path.t_s[k]:.4f} s: "
             f"theta = ({th[0]:.6g}, {th[1]:.6g}) rad, omega = ({om[0]:.6g}, {om[1]:.6g}) rad/s, "
             f"command = ({u_dem[k, 0]:.4g}, {u_dem[k, 1]:.4g}) V"
         ) from None
+    qlog, vlog = state[:, :nq], state[:, nq:]
     xy = tw.tool_xy_m(qlog)
     theta = qlog[:, tw.rotor_qpos_index]
     omega = vlog[:, tw.rotor_qvel_index]

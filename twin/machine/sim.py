@@ -341,6 +341,70 @@ class Twin:
             if w.number:
                 self._raise_diverged(t0, self._nstep)
 
+    def run_ticks(self, controller, theta_ref_rad: np.ndarray, omega_ref_rad_s: np.ndarray, state_log: np.ndarray,
+                  theta_meas: np.ndarray, u_demand: np.ndarray) -> None:
+        """Run one servo tick per row: read the feedback, call ``controller``, hold its command one period.
+
+        tw.run_ticks(controller, theta_ref_rad, omega_ref_rad_s, state_log, theta_meas, u_demand)
+
+        Row ``k`` of ``state_log`` (N, nq + nv) gets qpos and qvel at the tick (before the step), of
+        ``theta_meas`` (N, 2) the feedback the controller saw, of ``u_demand`` (N, 2) what it asked for, in
+        the order of :meth:`read_feedback` then :meth:`tick` (the same numbers bit for bit). The common machine
+        (motor encoders, no tick plan, static friction) runs a fused loop with no call but the controller's
+        and MuJoCo's per tick; the others call :meth:`read_feedback` and :meth:`tick`. A
+        :class:`SimulationError` carries the tick it happened in as ``exc.tick``.
+        """
+        m, d = self.model, self.data
+        spec = mujoco.mjtState.mjSTATE_QPOS | mujoco.mjtState.mjSTATE_QVEL
+        get_state = mujoco.mj_getState
+        rows = zip(state_log, theta_meas, theta_ref_rad, omega_ref_rad_s, u_demand)
+        k = 0
+        try:
+            if self._plan is not None or self._friction_dynamic or any(self._scale):
+                read, tick = self.read_feedback, self.tick
+                for k, (s_row, meas_row, ref_row, wref_row, u_row) in enumerate(rows):
+                    get_state(m, d, s_row, spec)
+                    controller(read(meas_row), ref_row, wref_row, out=u_row)
+                    tick(u_row)
+                return
+            # The fused loop: read_feedback's motor-encoder branch and tick's plain branch, inlined.
+            qi = d.qpos.item
+            c = self._ctrl_view
+            iqx, iqy = self._iqx, self._iqy
+            cx, cy = self._fb_counts
+            rx, ry = self._fb_rad_per_count
+            from_x, from_y = self._from_x, self._from_y
+            warnings, nstep, step = self._warning_stats, self._nstep, mujoco.mj_step
+            noisy = self._noisy
+            for k, (s_row, meas_row, ref_row, wref_row, u_row) in enumerate(rows):
+                get_state(m, d, s_row, spec)
+                nx = qi(iqx) * cx
+                ny = qi(iqy) * cy
+                if noisy:
+                    if self._noise_i >= len(self._noise):
+                        self._noise = (self._rng.standard_normal((_NOISE_BLOCK, 2)) * self._noise_counts).tolist()
+                        self._noise_i = 0
+                    ex, ey = self._noise[self._noise_i]
+                    self._noise_i += 1
+                    nx += ex
+                    ny += ey
+                meas_row[0] = round(nx) * rx
+                meas_row[1] = round(ny) * ry
+                controller(meas_row, ref_row, wref_row, out=u_row)
+                ux, uy = u_row[0], u_row[1]
+                for i in from_x:
+                    c[i] = ux
+                for i in from_y:
+                    c[i] = uy
+                t0 = d.time
+                step(m, d, nstep)
+                for w in warnings:
+                    if w.number:
+                        self._raise_diverged(t0, nstep)
+        except SimulationError as exc:
+            exc.tick = k
+            raise
+
     def step(self, u_v, nstep: int = 1) -> None:
         """Hold ``u_v`` for ``nstep`` physics steps."""
         self._set_ctrl(u_v)
