@@ -12,14 +12,17 @@ Keys (issue 8):
   with the same number of steps and the same commands (``Twin.ctrl_matrix``),
   open loop. Also against a plain ``mj_step(m, d, 10)`` loop in Python. The
   run's metrics (``run_summary``) are timed apart.
-- ``vs_scipy``: the same scenario on the SciPy twin (eq. 17 + Coulomb,
-  ``solve_ivp`` between servo ticks, ``benchmarks/scipy_twin.py``): wall-time
-  ratio SciPy / twin, and each one's path error against its own reference
-  at 10x finer steps (MuJoCo at h/10; solve_ivp with ``max_step`` = T/10 and
-  tolerances 1000x tighter), and both against the same reference (the
-  MuJoCo twin at h/10); plus the twin at the coarsest physics step that still
-  resolves the screws' axial modes (0.25 ms; one step per servo tick, 1 ms,
-  is refused: Y's 923 Hz mode needs h < 0.34 ms).
+- ``vs_scipy``: equal model, equal accuracy. The rigid-screw default machine
+  (``rigid_screw = true``, noise-free encoders) on the twin and on the SciPy
+  peer (``benchmarks/scipy_twin.py``: the same first-order drives, viscous
+  and *sticking* Coulomb friction, ``solve_ivp`` between servo ticks with an
+  event at each speed zero crossing), each at the setting that brings its
+  path within ``TARGET_UM`` (1 um) of one common fine reference, the twin at
+  a tenth of the default step (10 us): the twin at the largest step T/n, the
+  peer at the fastest solver and loosest tolerance; then timed interleaved,
+  best of 5. ``ratio`` = SciPy / twin seconds. The compliant twin (the
+  default machine, whose axial modes the peer does not model) is brought to
+  the same accuracy against its own run at 10 us and timed beside it.
 - ``reproduce_s`` and its split (identification, design, runs, recording).
 - ``sweep_points_per_s`` at 1 and 2 workers and their ratio (the issue-7
   grid, 48 runs, through the sweep library with a fresh pool each).
@@ -132,32 +135,83 @@ def _with_timestep(p, h):
     return dataclasses.replace(p, sim=dataclasses.replace(p.sim, timestep_s=h))
 
 
-def vs_scipy(params, designs):
-    p = params.without_noise()
-    path = build_path(p, "circle", 10.0)
-    ctrl = designs.controller("pole-placement").runtime(p)
-    t_twin, (traj, _) = _best(lambda: run_one(p, designs, "pole-placement", path), 3)
-    traj_fine, _ = run_one(_with_timestep(p, p.sim.timestep_s / 10), designs, "pole-placement", path)
-    coarse = _with_timestep(p, p.sim.servo_period_s / 4)  # the coarsest step that resolves the axial modes
-    t_coarse, (traj_coarse, _) = _best(lambda: run_one(coarse, designs, "pole-placement", path), 3)
-    t_sp, xy_sp = _best(lambda: run_scipy_twin(p, ctrl, path), 1)
-    xy_sp_fine = run_scipy_twin(p, ctrl, path, max_step_s=p.sim.servo_period_s / 10, rtol=1e-9, atol=1e-12)
+def _machine(rigid: bool):
+    """The default machine without encoder noise (the peer's encoders are noise-free), rigid screws or not."""
+    from twin.machine.params import params_from_dict
+
+    axis = {"encoder_noise_counts": 0.0, **({"rigid_screw": True} if rigid else {})}
+    return params_from_dict({"x": dict(axis), "y": dict(axis)})
+
+
+TARGET_UM = 1.0  # the accuracy both are brought to: max path error against the common fine reference
+TWIN_STEPS_PER_TICK = (1, 2, 4, 5, 8, 10, 20)  # the steps that divide the 1 ms servo period (h = T / n)
+PEER_SOLVERS = [(m, rtol) for m in ("RK45", "DOP853", "LSODA") for rtol in (1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8)]
+
+
+def vs_scipy(params, designs, target_um: float = TARGET_UM):
+    """Twin and SciPy peer on the same rigid-screw model, each at the setting that brings it to ``target_um``.
+
+    The common reference is the twin at a tenth of the default step (h = 10 us). The twin takes the
+    largest physics step T/n whose path stays within ``target_um`` of it; the peer the fastest
+    (solver, rtol) that does (atol = rtol x 1e-3 rad). Both are then timed interleaved, best of 5.
+    The compliant twin is measured the same way against its own fine run, and timed against the same
+    peer (which has no compliance: the rigid model is the equal-model comparison).
+    """
     um = lambda a, b: float(np.max(np.abs(a - b))) * 1e6  # noqa: E731
-    return {
-        "ratio": t_sp / t_twin,
-        "twin_s": t_twin,
-        "scipy_s": t_sp,
-        # each against its own run at 10x finer steps (for the twin that is also
-        # the common reference: the MuJoCo twin at h/10, with real sticking friction)
-        "twin_error_um": um(traj.xy_m, traj_fine.xy_m),
-        "scipy_error_um": um(xy_sp, xy_sp_fine),
-        "scipy_vs_fine_twin_um": um(xy_sp, traj_fine.xy_m),
-        # the twin's fast setting: the coarsest physics step that resolves the axial modes
-        "ratio_twin_coarse_physics": t_sp / t_coarse,
-        "twin_coarse_physics_step_s": coarse.sim.timestep_s,
-        "twin_coarse_physics_s": t_coarse,
-        "twin_coarse_physics_vs_fine_twin_um": um(traj_coarse.xy_m, traj_fine.xy_m),
-    }
+    out = {"target_um": target_um}
+    for label, rigid in (("rigid", True), ("compliant", False)):
+        p = _machine(rigid)
+        des = Design.of(None, p)
+        path = build_path(p, "circle", 10.0)
+        T = p.sim.servo_period_s
+        fine_p = _with_timestep(p, 1e-5)
+        fine = run_one(fine_p, des, "pole-placement", path)[0].xy_m
+        twin_errors = {}
+        for n in TWIN_STEPS_PER_TICK:
+            try:
+                twin_errors[n] = um(run_one(_with_timestep(p, T / n), des, "pole-placement", path)[0].xy_m, fine)
+            except Exception:  # a step the machine refuses (under-resolved mode) or that diverges
+                continue
+        n_ok = min((n for n, e in twin_errors.items() if e <= target_um), default=max(twin_errors))
+        twin_p = _with_timestep(p, T / n_ok)
+        entry = {"twin_step_s": T / n_ok, "twin_error_um": twin_errors[n_ok],
+                 "twin_errors_um": {f"{T / n:g}": e for n, e in sorted(twin_errors.items())}}
+        if rigid:
+            ctrl = des.controller("pole-placement").runtime(p)
+            peer_errors = {}
+            for method, rtol in PEER_SOLVERS:
+                xy = run_scipy_twin(p, ctrl, path, method=method, rtol=rtol, atol=rtol * 1e-3)
+                peer_errors[(method, rtol)] = um(xy, fine)
+            # per solver the loosest tolerance that meets the target; of those, the fastest (best of 3)
+            loosest = {}
+            for (m_, r_), e in peer_errors.items():
+                if e <= target_um and r_ > loosest.get(m_, 0.0):
+                    loosest[m_] = r_
+            candidates = list(loosest.items()) or [min(peer_errors, key=peer_errors.get)]
+            timed = {c: _best(lambda c=c: run_scipy_twin(p, ctrl, path, method=c[0], rtol=c[1], atol=c[1] * 1e-3),
+                              3)[0] for c in candidates}
+            method, rtol = min(timed, key=timed.get)
+            entry.update({"scipy_solver": method, "scipy_rtol": rtol, "scipy_atol_rad": rtol * 1e-3,
+                          "scipy_error_um": peer_errors[(method, rtol)],
+                          "scipy_errors_um": {f"{m_} rtol={r_:g}": e for (m_, r_), e in peer_errors.items()},
+                          "scipy_candidates_s": {f"{m_} rtol={r_:g}": t for (m_, r_), t in timed.items()}})
+        best = {"twin": float("inf"), "scipy": float("inf")}
+        for _ in range(5):  # interleaved: both see the same load
+            t0 = time.perf_counter()
+            run_one(twin_p, des, "pole-placement", path)
+            best["twin"] = min(best["twin"], time.perf_counter() - t0)
+            if rigid:
+                t0 = time.perf_counter()
+                run_scipy_twin(p, ctrl, path, method=method, rtol=rtol, atol=rtol * 1e-3)
+                best["scipy"] = min(best["scipy"], time.perf_counter() - t0)
+        entry["twin_s"] = best["twin"]
+        if rigid:
+            entry["scipy_s"] = best["scipy"]
+            out["scipy_s"] = best["scipy"]
+        out[label] = entry
+    out["ratio"] = out["scipy_s"] / out["rigid"]["twin_s"]  # equal model, equal accuracy
+    out["ratio_compliant_twin"] = out["scipy_s"] / out["compliant"]["twin_s"]  # the compliant twin vs the rigid peer
+    return out
 
 
 def reproduce_split(params):
@@ -222,7 +276,10 @@ def main(argv=None) -> int:
     designs = Design.of(None, params)
     res = {"machine": {"nproc": os.cpu_count(), "cpu": _cpu(), "loadavg_1min": os.getloadavg()[0],
                        "date": time.strftime("%Y-%m-%d")}}
-    res["closed_loop_vs_limit"] = closed_loop_vs_limit(params, designs)
+    runs = [closed_loop_vs_limit(params, designs) for _ in range(5)]  # five interleaved best-of-15 measurements
+    ratios = sorted(r["ratio"] for r in runs)
+    res["closed_loop_vs_limit"] = {**sorted(runs, key=lambda r: r["ratio"])[2], "ratio": ratios[2],
+                                   "ratios_of_five": ratios}
     res["rtf"] = res["closed_loop_vs_limit"]["rtf"]
     res["vs_scipy"] = vs_scipy(params, designs)
     total, split = reproduce_split(params)
@@ -263,11 +320,10 @@ def _table(res) -> None:
     m = res["machine"]
     print(f"machine: {m['nproc']} cores, {m['cpu']}, load {m['loadavg_1min']:.2f}, {m['date']}")
     rows = [
-        ("closed_loop_vs_limit (goal >= 0.85)", f"{c['ratio']:.2f}", f"{c['closed_loop_steps_per_s']:.3g} vs {c['rollout_steps_per_s']:.3g} steps/s (rollout)"),
+        ("closed_loop_vs_limit (goal >= 0.95)", f"{c['ratio']:.2f}", f"median of five ({c['ratios_of_five'][0]:.2f}-{c['ratios_of_five'][-1]:.2f}); {c['closed_loop_steps_per_s']:.3g} vs {c['rollout_steps_per_s']:.3g} steps/s (rollout)"),
         ("  vs a Python mj_step loop", f"{c['ratio_vs_python_mj_step_loop']:.2f}", f"{c['python_mj_step_loop_steps_per_s']:.3g} steps/s"),
-        ("vs_scipy (goal >= 10)", f"{s['ratio']:.1f}", f"twin {s['twin_s']:.3f} s, SciPy {s['scipy_s']:.3f} s; own-reference error {s['twin_error_um']:.2f} vs {s['scipy_error_um']:.2g} um"),
-        ("  vs the fine twin (same reference)", "", f"twin {s['twin_error_um']:.2f} um, SciPy {s['scipy_vs_fine_twin_um']:.2f} um"),
-        (f"  twin at {s['twin_coarse_physics_step_s'] * 1e3:g} ms physics", f"{s['ratio_twin_coarse_physics']:.1f}", f"{s['twin_coarse_physics_s']:.3f} s, {s['twin_coarse_physics_vs_fine_twin_um']:.2f} um vs the fine twin"),
+        ("vs_scipy rigid (goal >= 10)", f"{s['ratio']:.1f}", f"twin {s['rigid']['twin_s']:.3f} s at h = {s['rigid']['twin_step_s'] * 1e3:g} ms ({s['rigid']['twin_error_um']:.2f} um), SciPy {s['scipy_s']:.3f} s with {s['rigid']['scipy_solver']} rtol {s['rigid']['scipy_rtol']:g} ({s['rigid']['scipy_error_um']:.2f} um); target {s['target_um']:g} um vs the twin at 10 us"),
+        ("  the compliant twin vs that peer", f"{s['ratio_compliant_twin']:.1f}", f"twin {s['compliant']['twin_s']:.3f} s at h = {s['compliant']['twin_step_s'] * 1e3:g} ms ({s['compliant']['twin_error_um']:.2f} um vs its own run at 10 us)"),
         ("reproduce_s", f"{res['reproduce_s']:.1f}", ", ".join(f"{k} {v:.1f}" for k, v in res["reproduce_split_s"].items())),
         ("sweep_points_per_s 1 / 2 workers", f"{w['workers_1']:.2f} / {w['workers_2']:.2f}", f"ratio {w['ratio']:.2f} (goal >= 1.7)"),
         ("peak_rss_mb reproduce", f"{r['reproduce']:.0f}", ""),
