@@ -450,6 +450,28 @@ def test_a_task_that_raises_in_a_worker_process_is_a_failed_row_of_that_point(tm
     assert sw.read_table(tmp_path / "t.parquet", COLS) == res.rows
 
 
+def _task_pid(ctx, point):
+    """The worker process a point ran in, as its value."""
+    return {"point_id": point.point_id, "index": point.index, "error": None, "value": float(os.getpid())}
+
+
+def test_inside_keep_pools_runs_of_points_share_one_pool_and_outside_each_starts_its_own(tmp_path):
+    from twin.engine.executors import keep_pools
+
+    def pids(name):
+        res = sw.run_points([_Point(i) for i in range(4)], _Ctx(name), tmp_path / f"{name}.parquet", spec={"t": name},
+                            task=_task_pid, failed=_failed, columns=COLS, workers=2)
+        return {int(r["value"]) for r in res.rows}
+
+    with keep_pools():
+        first, second = pids("a"), pids("b")
+        assert second <= first and os.getpid() not in first  # the first run's workers ran the second run too
+    third = pids("c")
+    assert not third & first  # the block shut its pool down: a run after it starts its own
+    for pid in first:  # and those workers are gone
+        assert not os.path.exists(f"/proc/{pid}") or "zombie" in open(f"/proc/{pid}/status").read().lower()
+
+
 # ------------------------------------------------------------------ signals
 
 _SWEEP = [sys.executable, "-m", "twin", "sweep", "--controller", "pole-placement", "--size-mm", "2", "--quiet",

@@ -3,7 +3,9 @@
 with executor(workers=2) as (ex, slots, label): ...
 
 A local process pool (default), the calling process (``workers=0``) or a
-Dask distributed cluster (``scheduler="tcp://HOST:PORT"``).
+Dask distributed cluster (``scheduler="tcp://HOST:PORT"``). Inside a
+:func:`keep_pools` block a local pool is started once and reused by every
+run of points that asks for the same workers and setup (a tuning's batches).
 """
 
 from __future__ import annotations
@@ -135,6 +137,35 @@ def stop_pool(pool: cf.ProcessPoolExecutor, grace_s: float = 0.5) -> None:
                 p.join(0.5)
 
 
+_KEPT: dict[tuple[int, Callable[[], None] | None], cf.ProcessPoolExecutor] | None = None
+"""While a :func:`keep_pools` block runs: the live local pools by (workers, setup)."""
+
+
+@contextlib.contextmanager
+def keep_pools() -> Iterator[None]:
+    """Start each local pool once in this block and reuse it for every :func:`executor` of the same kind.
+
+    with keep_pools():
+        for batch in batches:
+            run_points(batch, ...)   # the pool of the first batch serves them all
+
+    A pool stopped by an interrupt or a dead worker is dropped (the next run
+    starts a fresh one); every kept pool is shut down when the block ends.
+    Nested blocks share the outermost one's pools.
+    """
+    global _KEPT
+    if _KEPT is not None:
+        yield
+        return
+    _KEPT = {}
+    try:
+        yield
+    finally:
+        pools, _KEPT = list(_KEPT.values()), None
+        for pool in pools:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
 @contextlib.contextmanager
 def executor(workers: int | None = None, scheduler: str | None = None, *,
              connect_timeout_s: float = 10.0, setup: Callable[[], None] | None = None) -> Iterator[tuple[cf.Executor, int, str]]:
@@ -201,12 +232,20 @@ def executor(workers: int | None = None, scheduler: str | None = None, *,
         yield InlineExecutor(), 1, "the calling process"
         return
 
-    # spawn: no fork of a process that may hold threads (Dask, BLAS); the imports are light.
-    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-                                  initializer=_worker_init, initargs=(os.getpid(), setup))
+    key = (workers, setup)
+    pool = _KEPT.get(key) if _KEPT is not None else None
+    if pool is None:
+        # spawn: no fork of a process that may hold threads (Dask, BLAS); the imports are light.
+        pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                                      initializer=_worker_init, initargs=(os.getpid(), setup))
+        if _KEPT is not None:
+            _KEPT[key] = pool
     try:
         yield pool, workers, f"{workers} local worker process{'es' if workers != 1 else ''}"
     except BaseException:
+        if _KEPT is not None:
+            _KEPT.pop(key, None)
         stop_pool(pool)
         raise
-    pool.shutdown(wait=True, cancel_futures=True)
+    if _KEPT is None:
+        pool.shutdown(wait=True, cancel_futures=True)

@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from twin.engine.executors import keep_pools
 from twin.engine.run import run_points
 from twin.tune.evaluate import (
     COLUMNS,
@@ -146,23 +147,24 @@ def search(ctx: TuneContext, table: str | Path, *, n_global: int = 16, max_polis
     """The global sample then the polish (module notes); every evaluation lands in ``table``'s store."""
     from scipy.optimize import minimize  # SciPy, loaded when a tuning runs
 
-    ev = _Evaluator(ctx, Path(table), objective_variants, workers, force, progress)
-    start_u = np.array([k.to_unit(v) for k, v in zip(ctx.keys, _start_values(ctx))])
-    cube = _sobol(len(ctx.keys), n_global, ctx.seed)
-    candidates = [tuple(_start_values(ctx))] + [ev.values(u) for u in cube]
-    scores = ev.run(candidates, f"global search ({len(candidates)} candidates)")
-    i_best = int(np.argmin(scores))
-    u0 = start_u if i_best == 0 else cube[i_best - 1]
-    best_u, best_s = u0, scores[i_best]
-    ev.stage = "polish"
-    if max_polish > 0:
-        step = 0.1
-        simplex = np.vstack([u0] + [np.clip(u0 + step * e, 0, 1) if u0 @ e + step <= 1 else u0 - step * e
-                                    for e in np.eye(len(u0))])
-        res = minimize(ev, u0, method="Nelder-Mead", bounds=[(0.0, 1.0)] * len(u0),
-                       options={"maxfev": max_polish, "initial_simplex": simplex, "xatol": 1e-3, "fatol": 1e-3})
-        if res.fun < best_s:
-            best_u, best_s = np.asarray(res.x), float(res.fun)
+    with keep_pools():  # one local pool for the global sample and every polish candidate
+        ev = _Evaluator(ctx, Path(table), objective_variants, workers, force, progress)
+        start_u = np.array([k.to_unit(v) for k, v in zip(ctx.keys, _start_values(ctx))])
+        cube = _sobol(len(ctx.keys), n_global, ctx.seed)
+        candidates = [tuple(_start_values(ctx))] + [ev.values(u) for u in cube]
+        scores = ev.run(candidates, f"global search ({len(candidates)} candidates)")
+        i_best = int(np.argmin(scores))
+        u0 = start_u if i_best == 0 else cube[i_best - 1]
+        best_u, best_s = u0, scores[i_best]
+        ev.stage = "polish"
+        if max_polish > 0:
+            step = 0.1
+            simplex = np.vstack([u0] + [np.clip(u0 + step * e, 0, 1) if u0 @ e + step <= 1 else u0 - step * e
+                                        for e in np.eye(len(u0))])
+            res = minimize(ev, u0, method="Nelder-Mead", bounds=[(0.0, 1.0)] * len(u0),
+                           options={"maxfev": max_polish, "initial_simplex": simplex, "xatol": 1e-3, "fatol": 1e-3})
+            if res.fun < best_s:
+                best_u, best_s = np.asarray(res.x), float(res.fun)
     return SearchResult(best=ev.values(best_u), best_score=best_s, start_score=scores[0],
                         rows=list(ev.rows.values()), evaluations=ev.count, global_points=len(candidates),
                         polish_points=ev.count // max(len(ev.variants), 1) - len(candidates))
