@@ -1,6 +1,6 @@
 """The sweep's files checked before any work, and the sentences that refuse them.
 
-check_files("logs/sweep.parquet", {Path("logs/sweep.rrd"): "recording"}, columns=COLUMNS)
+check_files("logs/sweep.parquet", [Planned("logs/sweep.rrd", "recording")], columns=COLUMNS)
 
 :func:`check_files` refuses what can be refused without the sweep id or the
 writer lock (the paths, a database, journal or table no sweep could resume,
@@ -11,7 +11,7 @@ makes the same checks again under its lock, with the same sentences.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Mapping, Sequence
+from typing import Any, Iterable, Mapping, Sequence
 
 from twin.engine.db import (
     SUFFIX_BYTES,
@@ -24,7 +24,7 @@ from twin.engine.db import (
 from twin.engine.legacy import journal_path, read_journal
 from twin.engine.table import check_columns, check_rows, read_table, table_format
 from twin.errors import DataError, TwinError, arg
-from twin.io import OutputError, check_output_path, shown
+from twin.io import OutputError, Planned, check_distinct, check_output_path, shown
 
 
 def refuse_database(db: Path, reason: str) -> TwinError:
@@ -52,23 +52,57 @@ def _owned(conn, path: Path) -> bool:
     return rec is not None and (rec[0] is None or rec[0] == sha256_of(Path(path)))  # None: a write this sweep began
 
 
-def _check_paths(out: Path, outputs: Mapping[Path, str], db: Path, lock: Path) -> None:
+def store_files(out: str | Path, by: str | None = None) -> list[Planned]:
+    """Every file a store at the table ``out`` keeps or may make beside it, as :func:`twin.io.check_distinct` plans.
+
+    The database ``<out>.sqlite`` with SQLite's write-ahead log, shared memory and journal, the writer lock
+    ``<out>.sqlite.lock``, an earlier version's journal ``<out>.journal.jsonl``, and the names ``force`` makes:
+    ``<out>.kept-*`` (rows kept aside) and ``<out>.sqlite.corrupt-*`` (a damaged database set aside).
+    """
+    out = Path(out)
+    db = db_path(out)
+    by = by or arg("out")
+    side = lambda suffix, what, **kw: Planned(db.with_name(db.name + suffix), what, by, store=True, **kw)  # noqa: E731
+    return [side("", "sweep database"), side("-wal", "sweep database's write-ahead log"),
+            side("-shm", "sweep database's shared memory"), side("-journal", "sweep database's rollback journal"),
+            side(".lock", "sweep's lock"),
+            Planned(journal_path(out), "earlier version's journal", by, store=True),
+            Planned(out.with_name(out.name + ".kept-*"), "kept databases", by, pattern=True, store=True),
+            side(".corrupt-*", "set-aside databases", pattern=True),
+            Planned(journal_path(out).with_name(journal_path(out).name + ".corrupt-*"), "set-aside journals", by,
+                    pattern=True, store=True)]
+
+
+def planned_outputs(outputs: Mapping[Path, str] | Iterable[Any]) -> list[Planned]:
+    """A study's outputs (:class:`twin.engine.run.Output`, :class:`~twin.io.Planned`, or ``{path: what}``) as planned."""
+    if isinstance(outputs, Mapping):
+        return [Planned(p, w) for p, w in outputs.items()]
+    return [o if isinstance(o, Planned) else Planned(o.path, o.what, getattr(o, "by", None), getattr(o, "given", False))
+            for o in outputs]
+
+
+def check_paths(out: str | Path, outputs: Mapping[Path, str] | Iterable[Any] = (), *,
+                folders: bool = True) -> list[Planned]:
+    """Refuse a study's paths before any work: the table's name and folder, each output's, and any two of the
+    table, its store's files (:func:`store_files`) and ``outputs`` that are one file (:func:`twin.io.check_distinct`).
+
+    With ``folders=False`` only the last (for a default folder not made yet)."""
+    out = Path(out)
+    outputs = planned_outputs(outputs)
     table_format(out)
-    check_output_path(out, force=True, what="sweep table", extra=SUFFIX_BYTES)
-    mine = {out.absolute(): "the sweep table", db.absolute(): "the sweep database", lock.absolute(): "the sweep's lock"}
-    for path, what in outputs.items():
-        key = Path(path).absolute()
-        if key in mine:
-            raise OutputError(f"{what} {shown(path)} is {mine[key]}; choose another path")
-        mine[key] = f"the {what} of this sweep too"
-        check_output_path(path, force=True, what=what)
+    if folders:
+        check_output_path(out, force=True, what="sweep table", extra=SUFFIX_BYTES)
+        for o in outputs:
+            check_output_path(o.path, force=True, what=o.what)
+    check_distinct([Planned(out, "sweep table", arg("out"), given=True), *store_files(out), *outputs])
+    return outputs
 
 
-def check_files(out: str | Path, outputs: Mapping[Path, str] | None = None, *,
+def check_files(out: str | Path, outputs: Mapping[Path, str] | Iterable[Any] | None = None, *,
                 columns: Sequence[tuple[str, str]], force: bool = False) -> None:
     """Refuse, before any work, what can be refused about a sweep's files without knowing its sweep id.
 
-    check_files("logs/sweep.parquet", {Path("logs/sweep.rrd"): "recording"})
+    check_files("logs/sweep.parquet", [Planned("logs/sweep.rrd", "recording", arg("rrd"), given=True)])
 
     The same checks :class:`SweepStore` makes again under its lock: the paths
     (names, folders, collisions); unless ``force``, a database, an earlier
@@ -78,8 +112,7 @@ def check_files(out: str | Path, outputs: Mapping[Path, str] | None = None, *,
     columns = check_columns(columns)
     out = Path(out)
     db = db_path(out)
-    outputs = dict(outputs or {})
-    _check_paths(out, outputs, db, db.with_name(db.name + ".lock"))
+    outputs = check_paths(out, outputs or ())
     if force:
         return
     journal = journal_path(out)
@@ -101,10 +134,10 @@ def check_files(out: str | Path, outputs: Mapping[Path, str] | None = None, *,
         except DataError as exc:
             raise refuse_table(out, exc) from None
     try:
-        for path, what in outputs.items():
+        for o in outputs:
             # With no database, an earlier version's files beside its journal or table count as the sweep's own.
-            if lstat_or_none(Path(path)) is not None and conn is not None and not _owned(conn, Path(path)):
-                raise refuse_output(Path(path), what)
+            if lstat_or_none(o.path) is not None and conn is not None and not _owned(conn, o.path):
+                raise refuse_output(o.path, o.what)
     finally:
         if conn is not None:
             conn.close()

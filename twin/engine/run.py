@@ -114,11 +114,17 @@ def interrupts() -> Iterator[None]:
 
 @dataclass(frozen=True)
 class Output:
-    """A file a study writes from its rows after the points ran: ``write(rows, path)`` returns whether it wrote."""
+    """A file a study writes from its rows after the points ran: ``write(rows, path)`` returns whether it wrote.
+
+    ``by`` is the argument that names the file (``given``) or that it is made from (``<out stem>_fit.png``
+    from ``out``), for the sentence that refuses two outputs on one file (:func:`twin.io.check_distinct`).
+    """
 
     path: Path
     what: str
     write: Callable[[list[dict[str, Any]], Path], bool]
+    by: str | None = None
+    given: bool = False
 
 
 @dataclass
@@ -237,12 +243,12 @@ def run_points(points: Sequence[Any], ctx: Any, out: str | Path, *, spec: Mappin
     t0 = time.perf_counter()
     out = Path(out)
     outputs = list(outputs)
-    check_files(out, {o.path: o.what for o in outputs}, columns=columns, force=force)  # before the store is touched
+    check_files(out, outputs, columns=columns, force=force)  # before the store is touched
     with interrupts():
         store = SweepStore(out, ctx.sweep_id, spec, columns=columns, force=force, min_interval_s=min_write_interval_s)
         try:
             _announce(store.notes, notify)
-            store.check_outputs({o.path: o.what for o in outputs}, force=force)
+            store.check_outputs(outputs, force=force)
             todo, skipped, total = _points_left(points, store, progress)
             label = _run_all(todo, ctx, store, task, failed, workers, scheduler, progress, total, skipped,
                              worker_setup)

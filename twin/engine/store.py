@@ -45,9 +45,9 @@ from pathlib import Path
 from typing import Any, Iterator, Mapping, Sequence
 
 from twin.engine.checks import (  # noqa: F401 (check_files re-exported: twin.sweep.run calls store.check_files)
-    _check_paths,
     _owned,
     check_files,
+    check_paths,
     refuse_database,
     refuse_journal,
     refuse_output,
@@ -374,17 +374,18 @@ class SweepStore:
     def _owns(self, path: Path) -> bool:
         return _owned(self._conn, path)
 
-    def check_outputs(self, outputs: Mapping[Path, str], *, force: bool) -> None:
+    def check_outputs(self, outputs, *, force: bool) -> None:
         """Refuse, before any work, output files the sweep may not write: another's existing file
-        without ``force``, or a path that is the sweep's table, database or another output."""
-        _check_paths(self.out, outputs, self.db, self.lock_path)
-        for path, what in outputs.items():
-            if lstat_or_none(Path(path)) is None or force or self._owns(Path(path)):
+        without ``force``, or a path that is the sweep's table, one of its store's files or another output
+        (``outputs``: :class:`twin.engine.run.Output` or ``{path: what}``)."""
+        outputs = check_paths(self.out, outputs)
+        for o in outputs:
+            if lstat_or_none(o.path) is None or force or self._owns(o.path):
                 continue
             if self.adopt_outputs:  # written by an earlier version of this same sweep, which kept no record
-                self._record(Path(path), sha256_of(Path(path)))
+                self._record(o.path, sha256_of(o.path))
                 continue
-            raise refuse_output(Path(path), what)
+            raise refuse_output(o.path, o.what)
 
     def _record(self, path: Path, sha: str | None) -> None:
         with self._tx() as conn:

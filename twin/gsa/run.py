@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from twin.engine.table import write_table
+from twin.errors import arg
 from twin.gsa.analysis import analyse
 from twin.gsa.plots import plot_kpi, plot_path
 from twin.gsa.points import failed_point_row, study_points
@@ -73,6 +74,21 @@ def index_rows(sweep_id: str, analyses) -> list[dict[str, Any]]:
 
 def indices_path(out: Path) -> Path:
     return out.with_name(f"{out.stem}_indices{out.suffix}")
+
+
+def planned_outputs(study, out: str | Path, *, plots: bool, rrd: str | Path | None) -> list:
+    """The files :func:`run_study` writes beside the table (the indices, a plot per KPI, the recording), as
+    :func:`twin.io.check_distinct` plans them: checked before the study is prepared."""
+    from twin.io import Planned
+
+    out = Path(out)
+    planned = [Planned(indices_path(out), "indices table", arg("out"))]
+    if plots:
+        planned += [Planned(plot_path(out.with_name(out.stem), kpi), "plot", arg("out")) for kpi in study.kpi]
+    if rrd is not None:
+        given = Path(rrd) != out.with_suffix(".rrd")
+        planned.append(Planned(rrd, "recording", arg("rrd") if given else arg("out"), given=given))
+    return planned
 
 
 def run_study(study, ctx, out: str | Path, *, task: Callable, failed: Callable = failed_point_row, design=None,
@@ -127,15 +143,17 @@ def run_study(study, ctx, out: str | Path, *, task: Callable, failed: Callable =
         return True
 
     idx_path = indices_path(out)
-    outputs = [sw.Output(idx_path, "indices table", write_indices)]
+    outputs = [sw.Output(idx_path, "indices table", write_indices, by=arg("out"))]
     prefix = out.with_name(out.stem)
     if plots:
         for kpi in study.kpi:
             outputs.append(sw.Output(plot_path(prefix, kpi), "plot",
                                      lambda rows, p, kpi=kpi: plot_kpi(analysed(rows)[0], kpi, p,
-                                                                      conf_level=study.conf_level)))
+                                                                      conf_level=study.conf_level), by=arg("out")))
     if record is not None and rrd is not None:
-        outputs.append(sw.Output(Path(rrd), "recording", lambda rows, p: record(analysed(rows)[0], p)))
+        given = Path(rrd) != out.with_suffix(".rrd")  # else the default <out stem>.rrd
+        outputs.append(sw.Output(Path(rrd), "recording", lambda rows, p: record(analysed(rows)[0], p),
+                                 by=arg("rrd") if given else arg("out"), given=given))
     res = sw.run_points(points, ctx, out, spec={"study": study.to_dict(), "kind": "sensitivity"}, task=task,
                         failed=failed, columns=ctx.columns, outputs=outputs,
                         worker_setup=quiet_mujoco_warnings, **kw)

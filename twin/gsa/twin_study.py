@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from twin.engine.checks import check_paths
 from twin.engine.executors import check_executor as check
 from twin.gsa.parameters import DUMMY, check_name, check_ranges, machine_for
 from twin.gsa.points import (
@@ -22,7 +23,7 @@ from twin.gsa.points import (
     study_path,
     study_points,
 )
-from twin.gsa.run import run_study, study_digest
+from twin.gsa.run import planned_outputs, run_study, study_digest
 from twin.gsa.sampling import make_design
 from twin.gsa.study import KPIS, StudyError
 from twin.io import check_output_dir
@@ -209,6 +210,11 @@ def sensitivity(machine, study, out: str | Path | None = None, *, model=None, pl
         from twin.recording.core import check_recording_enabled
 
         check_recording_enabled()
+    target = Path(out) if out is not None else DEFAULT_OUT
+    # Every path, and any two that are one file, before the designs (the default folder may not be made yet).
+    check_paths(target, planned_outputs(study, target, plots=plots, rrd=target.with_suffix(".rrd") if rrd is True
+                                        else (None if rrd in (None, False) else rrd)),
+                folders=out is not None or target.parent.is_dir())
     prep = prepared if prepared is not None else prepare_twin_study(study, params, model)
     if out is None:  # the default folder after every check: a refused input must not leave it behind
 

@@ -17,6 +17,7 @@ from typing import Any, Mapping, Sequence
 from twin.engine import store as _store
 from twin.engine import table as _table
 from twin.engine.run import Output, SweepResult, run_points
+from twin.errors import arg
 from twin.machine.sim import quiet_mujoco_warnings
 from twin.recording.core import check_recording_enabled
 from twin.sweep.plots import plot_fit, plot_spike, x_dimension
@@ -54,13 +55,15 @@ def sweep_outputs(spec: SweepSpec, out: str | Path, *, plots: bool, rrd: str | P
     outputs = []
     if plots:
         prefix = out.with_name(out.stem)
-        outputs.append(Output(prefix.with_name(prefix.name + "_fit.png"), "plot",
-                              lambda rows, p: plot_fit(rows, spec, p)))
+        outputs.append(Output(prefix.with_name(prefix.name + "_fit.png"), "fit plot",
+                              lambda rows, p: plot_fit(rows, spec, p), by=arg("out")))
         if "circle" in spec.path:
-            outputs.append(Output(prefix.with_name(prefix.name + "_spike.png"), "plot",
-                                  lambda rows, p: plot_spike(rows, spec, p)))
+            outputs.append(Output(prefix.with_name(prefix.name + "_spike.png"), "spike plot",
+                                  lambda rows, p: plot_spike(rows, spec, p), by=arg("out")))
     if rrd is not None:
-        outputs.append(Output(Path(rrd), "recording", lambda rows, p: _record_sweep(rows, spec, sweep_id, p)))
+        given = Path(rrd) != out.with_suffix(".rrd")  # else the default <out stem>.rrd
+        outputs.append(Output(Path(rrd), "recording", lambda rows, p: _record_sweep(rows, spec, sweep_id, p),
+                              by=arg("rrd") if given else arg("out"), given=given))
     return outputs
 
 

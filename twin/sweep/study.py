@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
+from twin.engine.checks import check_paths
 from twin.engine.executors import check_executor
 from twin.engine.run import Progress, SweepResult, interrupts
 from twin.engine.table import table_format
@@ -182,9 +183,11 @@ def friction_sweep(spec: SweepSpec, params, out: str | Path | None = None, *, mo
         rrd_path = (target.with_suffix(".rrd") if rrd is True else Path(rrd)) if rrd not in (None, False) else None
         if rrd_path is not None:
             check_recording_enabled()
+        outputs = sweep_outputs(spec, target, plots=plots, rrd=rrd_path)
         if out is not None or target.parent.is_dir():  # the files there, before the designs are made
-            outputs = sweep_outputs(spec, target, plots=plots, rrd=rrd_path)
-            check_files(target, {o.path: o.what for o in outputs}, force=force)
+            check_files(target, outputs, force=force)
+        else:  # the default folder is made last: any two outputs on one file, refused now all the same
+            check_paths(target, outputs, folders=False)
         if model is None:
             model = LinearModel.paper()
         designs = prepare_designs(params, spec.controller, model.A, model.B, model.C, model_source=model.source,
