@@ -230,12 +230,14 @@ class Planned:
             return f"{self.by} {shown(self.path)}"
         return f"the {self.what} {shown(self.path)}" + (f" written by {self.by}" if self.by else "")
 
-    def object(self) -> str:
+    def object(self, subject: "Planned") -> str:
+        """This output named after ``subject``, its path shown where it is written otherwise."""
         if self.pattern:
             return f"one of the {self.what} {shown(self.path)}" + (f" written by {self.by}" if self.by else "")
+        path = f" {shown(self.path)}" if str(self.path) != str(subject.path) or not self.by else ""
         if self.given and self.by:
-            return f"the {self.what} of {self.by}"
-        return f"the {self.what}" + (f" written by {self.by}" if self.by else f" {shown(self.path)}")
+            return f"the {self.what} of {self.by}{path}"
+        return f"the {self.what}{path}" + (f" written by {self.by}" if self.by else "")
 
 
 def resolved(path: str | Path) -> str:
@@ -312,7 +314,7 @@ def check_distinct(planned: Iterable[Planned]) -> list[Planned]:
                     subject, obj = (p, o) if o.pattern else (o, p)
                 else:
                     subject, obj = (o, p) if o.given or not p.given else (p, o)
-                raise OutputError(f"{subject.subject()} is also {obj.object()}; give each output its own path")
+                raise OutputError(f"{subject.subject()} is also {obj.object(subject)}; give each output its own path")
         if not o.store and not o.pattern:
             live = _live_database(key)
             if live is not None:

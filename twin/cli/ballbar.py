@@ -7,7 +7,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from twin.cli.common import floats, seed
+from twin.cli.common import floats, run_folder, seed
 from twin.errors import TwinError
 from twin.iso230.outputs import ballbar_outputs
 from twin.iso230.run import (
@@ -44,7 +44,8 @@ def cmd(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
     feeds = [_positive("--feed-mm-s", f, "mm/s") * 1e-3 for f in args.feed_mm_s] if args.feed_mm_s else None
     stem, test_feeds, run = (_trace_test if args.data else _twin_test)(args, params, radius, center, feeds)
     outputs = ballbar_outputs(stem, test_feeds, plots=False if args.no_plots else args.plots,
-                              rrd=False if args.no_rrd else args.rrd, force=args.force)  # before the work
+                              rrd=False if args.no_rrd else args.rrd, force=args.force,
+                              run_folder=lambda: run_folder(args))  # before the work
     result = run()
     plots, rrd = outputs.write(result)
     out = result.to_dict()
@@ -108,9 +109,9 @@ def add_parser(sub, common: argparse.ArgumentParser, help: str) -> None:
                    help="with --data and only time_s: the angle of each direction's first sample, deg (default 0)")
     p.add_argument("--lead-mm", type=_pair, default=None, metavar="X,Y",
                    help="with --data: the screw leads, the cyclic error's period, mm (default: the --params machine's)")
-    p.add_argument("--plots", metavar="PREFIX", help="PNG prefix (default logs/ballbar_<controller>_<R>mm)")
+    p.add_argument("--plots", metavar="PREFIX", help="PNG prefix (default logs/ballbar/<time>/ballbar_<controller>_<R>mm)")
     p.add_argument("--no-plots", action="store_true", help="write no PNG")
-    p.add_argument("--rrd", metavar="PATH", help="recording path (default logs/ballbar_<controller>_<R>mm.rrd)")
+    p.add_argument("--rrd", metavar="PATH", help="recording path (default logs/ballbar/<time>/ballbar_<controller>_<R>mm.rrd)")
     p.add_argument("--no-rrd", action="store_true", help="write no recording")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
     p.set_defaults(func=cmd)

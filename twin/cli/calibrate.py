@@ -8,10 +8,10 @@ from pathlib import Path
 from typing import Any
 
 from twin import api as twin
-from twin.cli.common import default_rrd, names
+from twin.cli.common import default_rrd, names, planned_default
 from twin.cli.compare import add_log_arguments, controllers_for, read_logs, window
-from twin.errors import TwinError
-from twin.io import check_output_path
+from twin.errors import arg
+from twin.io import Planned, check_distinct, check_output_path
 from twin.measured import calibrate, free_parameters
 from twin.measured.cases import TARGETS
 
@@ -28,10 +28,13 @@ def cmd(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
         validate = list(zip(vlogs, vctrl))
     free_parameters(args.free, machine.params)  # refused before the output is looked at and any run made
     out = check_output_path(args.out, force=args.force, what="calibrated parameter file")
-    png = check_output_path(args.png, force=args.force, what="plot") if args.png else None
+    png = check_output_path(args.png, force=args.force, what="plot") if args.png and not args.no_png else None
     rrd = check_output_path(args.rrd, force=args.force, what="recording") if args.rrd else None
-    if png is not None and rrd is not None and png.resolve() == rrd.resolve():
-        raise TwinError(f"--png and --rrd name the same file {str(png)!r}; expected two paths")
+    png_name = f"calibrate_{Path(args.out).stem}.png"
+    check_distinct([Planned(out, "calibrated parameter file", arg("out"), given=True)]
+                   + ([] if args.no_png else [Planned(png, "plot", arg("png"), given=True) if png is not None
+                                              else Planned(planned_default(args, png_name), "default plot")])
+                   + ([Planned(rrd, "recording", arg("rrd"), given=True)] if rrd is not None else []))
 
     def progress(text: str) -> None:
         if not args.quiet:
@@ -42,7 +45,7 @@ def cmd(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
                     seed=args.seed, workers=args.workers, max_evaluations=args.max_evaluations, progress=progress,
                     target=args.target)
     path = cal.write(out, force=args.force)
-    png = cal.save_png(png or default_rrd(f"calibrate_{Path(args.out).stem}.png"), force=True) if not args.no_png else None
+    png = cal.save_png(png or default_rrd(args, png_name), force=True) if not args.no_png else None
     rrd = cal.save_rrd(rrd, force=True) if rrd is not None else None
     result = cal.to_dict()
     result.update(out=str(path), png=None if png is None else str(png), rrd=None if rrd is None else str(rrd))
@@ -72,7 +75,7 @@ def add_parser(sub, common: argparse.ArgumentParser, help: str) -> None:
     p.add_argument("--max-evaluations", type=int, default=2000,
                    help="most closed-loop runs the least squares may make (default 2000)")
     p.add_argument("--out", required=True, metavar="FILE", help="the calibrated parameter file to write (TOML)")
-    p.add_argument("--png", metavar="PATH", help="the residual plot (default logs/calibrate_<out>.png)")
+    p.add_argument("--png", metavar="PATH", help="the residual plot (default logs/calibrate/<time>/calibrate_<out>.png)")
     p.add_argument("--no-png", action="store_true", help="write no plot")
     p.add_argument("--rrd", metavar="PATH", help="also write a Rerun recording of the residuals")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")

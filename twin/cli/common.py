@@ -8,12 +8,12 @@ import os
 import signal
 import sys
 from pathlib import Path
-from typing import Iterator
+from typing import Iterator, Sequence
 
 import numpy as np
 
 from twin.errors import TwinError
-from twin.io import OutputError, check_output_dir
+from twin.io import OutputError, new_run_folder
 from twin.loop.registry import own_model
 from twin.machine.machine import LinearModel
 
@@ -86,10 +86,43 @@ def check_pole_half_plane(poles: list[float], allow_unstable: bool) -> None:
                         f"so the closed loop would be unstable; pass --allow-unstable to design it anyway")
 
 
-def default_rrd(name: str) -> Path:
-    """``logs/<name>``, creating the default log folder (call after every input check)."""
+LOG_FOLDER = Path("logs")
+"""Where the commands' default outputs go: ``logs/<command>/<time>/`` (a new folder each run), and the
+resumable stores (``logs/sweep.parquet``, ``logs/sensitivity.parquet``)."""
 
-    return check_output_dir(Path("logs"), what="log folder") / name
+
+def run_folder(args: argparse.Namespace) -> Path:
+    """This run's own new folder for the command's default outputs, ``logs/<command>/<time>/``, made at the first
+    call (:func:`twin.io.new_run_folder`: unique, ``logs/<command>/latest`` pointing at it; call after every input
+    check, so that a refused input leaves no folder behind)."""
+    folder = getattr(args, "run_folder_", None)
+    if folder is None:
+        folder = new_run_folder(LOG_FOLDER / args.command)
+        args.run_folder_ = folder
+    return folder
+
+
+def default_rrd(args: argparse.Namespace, name: str) -> Path:
+    """``logs/<command>/<time>/<name>``: a default output of this run, in its own new folder (:func:`run_folder`)."""
+
+    return run_folder(args) / name
+
+
+def planned_default(args: argparse.Namespace, name: str) -> Path:
+    """Where :func:`default_rrd` will put ``name``, for :func:`twin.io.check_distinct` before the folder is made."""
+    return LOG_FOLDER / args.command / "<this run>" / name
+
+
+def distinct_names(names: Sequence[str]) -> list[str]:
+    """``names`` with a repeated one numbered (``compare_log.rrd``, ``compare_log-2.rrd``): default outputs of one
+    run never share a file."""
+    seen: dict[str, int] = {}
+    out = []
+    for n in names:
+        k = seen[n] = seen.get(n, 0) + 1
+        stem, dot, ext = n.rpartition(".")
+        out.append(n if k == 1 else (f"{stem}-{k}.{ext}" if dot else f"{n}-{k}"))
+    return out
 
 
 def names(text: str) -> list[str]:

@@ -7,9 +7,9 @@ from pathlib import Path
 from typing import Any
 
 from twin import api as twin
-from twin.cli.common import default_rrd, seed
-from twin.errors import TwinError
-from twin.io import check_output_path
+from twin.cli.common import default_rrd, distinct_names, planned_default, seed
+from twin.errors import TwinError, arg
+from twin.io import Planned, check_distinct, check_output_path, shown
 from twin.loop.registry import check_controller
 from twin.measured import (
     POSITIONS,
@@ -75,21 +75,29 @@ def cmd(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
     machine = twin.Machine.from_toml(args.params)
     logs = read_logs(args.log, args.columns)
     controllers = controllers_for(args, len(logs))
-    stems = [Path(p).stem for p in args.log]
     if len(logs) > 1 and (args.rrd or args.png):
         raise TwinError("--rrd and --png name one file; with several --log each comparison writes its own "
-                        "default (logs/compare_<log>.rrd, .png)")
+                        "default (logs/compare/<time>/compare_<log>.rrd, .png)")
     rrd = check_output_path(args.rrd, force=args.force, what="recording") if args.rrd and not args.no_rrd else None
     png = check_output_path(args.png, force=args.force, what="plot") if args.png and not args.no_png else None
-    if rrd is not None and png is not None and rrd.resolve() == png.resolve():
-        raise TwinError(f"--rrd and --png name the same file {str(rrd)!r}; expected two paths")
+    rrd_names = distinct_names([f"compare_{Path(p).stem}.rrd" for p in args.log])
+    png_names = distinct_names([f"compare_{Path(p).stem}.png" for p in args.log])
+    planned = []
+    for log, rn, pn in zip(args.log, rrd_names, png_names):
+        if not args.no_rrd:
+            planned.append(Planned(rrd, "recording", arg("rrd"), given=True) if rrd is not None else
+                           Planned(planned_default(args, rn), "default recording", f"--log {shown(log)}"))
+        if not args.no_png:
+            planned.append(Planned(png, "plot", arg("png"), given=True) if png is not None else
+                           Planned(planned_default(args, pn), "default plot", f"--log {shown(log)}"))
+    check_distinct(planned)
     results, texts = [], []
-    for log, controller, stem in zip(logs, controllers, stems):
+    for log, controller, rn, pn in zip(logs, controllers, rrd_names, png_names):
         cmp = compare(machine, controller, log, align=args.align, max_offset_s=args.max_offset_s,
                       window_s=args.window, position=args.position, seed=args.seed, allow_unstable=args.allow_unstable)
         # After the work: the default creates logs/, which a refused input must not leave behind.
-        r = cmp.save_rrd(rrd or default_rrd(f"compare_{stem}.rrd"), force=True) if not args.no_rrd else None
-        g = cmp.save_png(png or default_rrd(f"compare_{stem}.png"), force=True) if not args.no_png else None
+        r = cmp.save_rrd(rrd or default_rrd(args, rn), force=True) if not args.no_rrd else None
+        g = cmp.save_png(png or default_rrd(args, pn), force=True) if not args.no_png else None
         out = cmp.to_dict()
         out.update(rrd=None if r is None else str(r), png=None if g is None else str(g))
         results.append(out)
@@ -108,9 +116,9 @@ def add_parser(sub, common: argparse.ArgumentParser, help: str) -> None:
                    help=f"widest time offset --align searches, s (default {DEFAULT_MAX_OFFSET_S:g})")
     p.add_argument("--window", type=window, metavar="T0:T1", help="compare only this span of the log's time_s, s")
     p.add_argument("--allow-unstable", action="store_true", help="run a controller unstable on the twin's model")
-    p.add_argument("--rrd", metavar="PATH", help="recording path (default logs/compare_<log>.rrd)")
+    p.add_argument("--rrd", metavar="PATH", help="recording path (default logs/compare/<time>/compare_<log>.rrd)")
     p.add_argument("--no-rrd", action="store_true", help="write no recording")
-    p.add_argument("--png", metavar="PATH", help="plot path (default logs/compare_<log>.png)")
+    p.add_argument("--png", metavar="PATH", help="plot path (default logs/compare/<time>/compare_<log>.png)")
     p.add_argument("--no-png", action="store_true", help="write no plot")
     p.add_argument("--force", action="store_true", help="overwrite an existing --rrd or --png file")
     p.set_defaults(func=cmd)

@@ -8,10 +8,10 @@ from typing import Any
 from twin import api as twin
 from twin.cli.common import seed
 from twin.cli.compare import read_logs
-from twin.errors import TwinError
+from twin.errors import TwinError, arg
 from twin.identification import identify_log
 from twin.identification.axis import identify_axis
-from twin.io import check_output_path, write_json_atomic
+from twin.io import Planned, check_distinct, check_output_path, write_json_atomic
 
 
 def _counts(text: str | None) -> int | list[int] | None:
@@ -52,6 +52,8 @@ def cmd(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
     if not args.data and (args.validation_data or counts is not None):
         raise TwinError("--validation-data and --counts-per-rev apply to --data only")
     out = check_output_path(args.out, force=args.force, what="model file") if args.out else None
+    if out is not None:
+        check_distinct([Planned(out, "model file", arg("out"), given=True)])
     if args.data:
         result = identify_log(args.data, counts_per_rev=counts, validation_path=args.validation_data,
                               params=machine.params if args.params else None)

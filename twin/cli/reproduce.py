@@ -7,8 +7,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from twin.cli.common import seed
-from twin.io import check_output_dir, check_output_path
+from twin.cli.common import run_folder, seed
+from twin.errors import arg
+from twin.io import Planned, check_distinct, check_output_dir, check_output_path
 
 
 def cmd(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
@@ -26,9 +27,14 @@ def cmd(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
         from twin.recording.core import check_recording_enabled
 
         check_recording_enabled()
-    out = check_output_dir(Path(args.out), what="output folder")
-    for name in output_names(identify=not args.no_identify, record=not args.no_rrd):  # every file, before any work
-        check_output_path(out / name, force=args.force, what="output file")
+    names = output_names(identify=not args.no_identify, record=not args.no_rrd)
+    if args.out is not None:  # a folder the user names: every file checked before any work, kept unless --force
+        out = check_output_dir(Path(args.out), what="output folder")
+        for name in names:
+            check_output_path(out / name, force=args.force, what="output file")
+        check_distinct([Planned(out / name, "output file", arg("out")) for name in names])
+    else:  # the default: a new folder of this run, logs/reproduce/<time>/ (logs/reproduce/latest points at it)
+        out = run_folder(args)
 
     def progress(text: str) -> None:
         if not args.quiet:
@@ -51,7 +57,8 @@ def cmd(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
 
 def add_parser(sub, common: argparse.ArgumentParser, help: str) -> None:
     p = sub.add_parser("reproduce", parents=[common], help=help)
-    p.add_argument("--out", default="logs", metavar="DIR", help="folder for table1.json/csv, the model and recordings (default logs)")
+    p.add_argument("--out", metavar="DIR", help="folder for table1.json/csv, the model and recordings (default: a new "
+                   "folder each run, logs/reproduce/<time>/, with logs/reproduce/latest pointing at the newest)")
     p.add_argument("--seed", type=seed, default=0, help="seed of every noisy experiment (default 0)")
     p.add_argument("--feed-mm-s", type=float, default=None,
                    help="SPEED of the moves, mm/s (default: the main reading's; with --interpretations, 30)")
@@ -59,7 +66,7 @@ def add_parser(sub, common: argparse.ArgumentParser, help: str) -> None:
     p.add_argument("--no-identify", action="store_true", help="design from the paper's model instead of identifying")
     p.add_argument("--no-rrd", action="store_true", help="write no recordings")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
-    p.add_argument("--force", action="store_true", help="overwrite the tables, model and recordings --out holds")
+    p.add_argument("--force", action="store_true", help="overwrite the tables, model and recordings the --out folder holds")
     p.add_argument("--interpretations", nargs="?", const="all", default=None, metavar="NAMES",
                    help="also run Table I under each interpretation of the paper's experiment "
                         "(all 18, or comma-separated names; see docs/closed-loop.md)")

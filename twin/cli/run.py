@@ -8,10 +8,10 @@ from typing import Any
 
 from twin.cli.common import default_rrd, floats, load_design_model, seed
 from twin.cli.plan import add_planner_arguments, load_plan
-from twin.errors import TwinError
+from twin.errors import TwinError, arg
 from twin.gcode import program_run
 from twin.gcode.program import program_text
-from twin.io import check_output_path
+from twin.io import Planned, check_distinct, check_output_path
 from twin.loop.registry import ALL_CONTROLLERS as CONTROLLERS
 from twin.loop.registry import check_controller
 from twin.loop.results import run_summary
@@ -40,7 +40,7 @@ def cmd(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
     if plan is not None:
         return _program(args, machine, plan, result, rrd, model.source)
     if not args.no_rrd:  # after the run: the default creates logs/, which a refused input must not leave behind
-        rrd = result.save_rrd(rrd or default_rrd(result.default_rrd_name()), force=True)
+        rrd = result.save_rrd(rrd or default_rrd(args, result.default_rrd_name()), force=True)
     summary = result.to_dict()
     fc = summary.pop("friction_compensation")
     summary.update(rrd=None if rrd is None else str(rrd), model_source=model.source, friction_compensation=fc)
@@ -64,19 +64,18 @@ def _reference(args, machine):
 
 
 def _check_rrd(args, plan, reference) -> Path | None:
-    """Every recording checked before the run, the default one too (its folder is made later): the given path."""
+    """The recording checked before the run: a given path (folder, an existing file without --force, a live
+    store's file: :func:`twin.io.check_distinct`); None for the default, which goes to a new run folder
+    (``logs/run/<time>/``, made after the run)."""
     if args.no_rrd:
         return None
-    from twin.api import default_run_rrd_name
     from twin.recording.core import check_recording_enabled
 
     check_recording_enabled()
     if args.rrd:
-        return check_output_path(args.rrd, force=args.force, what="recording")
-    default = Path("logs") / (f"run_{args.controller}_{Path(args.gcode).stem}.rrd" if plan is not None else
-                              default_run_rrd_name(args.controller, reference.kind, reference.size_m * 1e3))
-    if default.parent.is_dir():
-        check_output_path(default, force=args.force, what="recording")
+        rrd = check_output_path(args.rrd, force=args.force, what="recording")
+        check_distinct([Planned(rrd, "recording", arg("rrd"), given=True)])
+        return rrd
     return None
 
 
@@ -91,7 +90,7 @@ def _program(args, machine, plan, result, rrd, model_source: str) -> tuple[dict[
     if result.warning is not None:
         summary["warning"] = result.warning
     if not args.no_rrd:
-        rrd = rrd or default_rrd(f"run_{args.controller}_{Path(args.gcode).stem}.rrd")  # checked before the run
+        rrd = rrd or default_rrd(args, f"run_{args.controller}_{Path(args.gcode).stem}.rrd")
         write_program_recording(rrd, run, title=f"{args.controller} on {args.gcode}", params=machine.params)
     summary.update(rrd=None if rrd is None else str(rrd), model_source=model_source,
                    friction_compensation=bool(args.friction_comp))
@@ -118,7 +117,7 @@ def add_parser(sub, common: argparse.ArgumentParser, help: str) -> None:
                    help="run a design that is unstable on the twin (refused otherwise); the result reports its poles")
     p.add_argument("--seed", type=seed, default=0, help="encoder-noise seed (default 0)")
     p.add_argument("--friction-comp", action="store_true", help="add model-based Coulomb feed-forward")
-    p.add_argument("--rrd", metavar="PATH", help="recording path (default logs/run_<controller>_<path>_<size>mm.rrd)")
+    p.add_argument("--rrd", metavar="PATH", help="recording path (default logs/run/<time>/run_<controller>_<path>_<size>mm.rrd)")
     p.add_argument("--no-rrd", action="store_true", help="write no recording")
     p.add_argument("--force", action="store_true", help="overwrite an existing --rrd file")
     p.add_argument("--gcode", metavar="FILE", help="run this part program (through the look-ahead planner) instead of --path")

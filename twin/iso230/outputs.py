@@ -4,7 +4,8 @@ outputs = ballbar_outputs("ballbar_pole-placement_50mm", [0.01, 0.03], force=Fal
 result = ballbar_test(...); plots, rrd = outputs.write(result)
 
 ``plots`` and ``rrd`` are a path (a PNG prefix, a recording), None for the
-default one in ``logs/`` (named by the test's stem), or False for none.
+default one in a new folder of this run, ``logs/ballbar/<time>/`` (named by
+the test's stem), or False for none.
 Every given path is checked first (folder, name length, an existing file
 without ``force``, ``RERUN=off`` when a recording is asked); the default
 folder is made only after every other check, so a refused input leaves
@@ -15,9 +16,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
-from twin.io import check_output_dir, check_output_path
+from twin.errors import arg
+from twin.io import Planned, check_distinct, check_output_path, new_run_folder
 from twin.iso230.plots import plot_paths, write_plots
 
 LOG_FOLDER = Path("logs")
@@ -48,18 +50,41 @@ def _checked_plots(prefix, feeds_m_s: Sequence[float | None], force: bool) -> tu
     return paths
 
 
+def _planned(plots, rrd: Path | None, given_plots: bool, given_rrd: bool) -> list[Planned]:
+    """Every file of the test as :func:`twin.io.check_distinct` plans them (a repeated feed makes two alike)."""
+    planned = [Planned(rrd, "recording", arg("rrd") if given_rrd else None, given=given_rrd)] if rrd is not None else []
+    for polar, diagnosis in plots or ():
+        for p, what in ((polar, "polar plot"), (diagnosis, "diagnosis chart")):
+            planned.append(Planned(p, what, arg("plots") if given_plots else None))
+    return planned
+
+
 def ballbar_outputs(stem: str, feeds_m_s: Sequence[float | None], *, plots: str | Path | bool | None = None,
-                    rrd: str | Path | bool | None = None, force: bool = False) -> BallbarOutputs:
-    """Check every output of a test before it runs (see the module notes); the default folder is made last."""
+                    rrd: str | Path | bool | None = None, force: bool = False,
+                    run_folder: Callable[[], Path] | None = None) -> BallbarOutputs:
+    """Check every output of a test before it runs (see the module notes); the default folder is made last.
+
+    ``run_folder()`` makes and returns the folder of the default outputs (default: a new
+    ``logs/ballbar/<time>/``, :func:`twin.io.new_run_folder`); it is called only when a default is asked for,
+    after every other check. Any two outputs on one file (a repeated feed, ``rrd`` onto one of the plots) are
+    refused in one sentence (:func:`twin.io.check_distinct`).
+    """
     if rrd is not False:
         from twin.recording.core import check_recording_enabled
 
         check_recording_enabled()
     rrd_path = check_output_path(rrd, force=force, what="recording") if rrd not in (None, False, True) else None
     plot_set = _checked_plots(plots, feeds_m_s, force) if plots not in (None, False, True) else None
-    if rrd_path is None and rrd is not False:
-        folder = check_output_dir(LOG_FOLDER, what="log folder")
-        rrd_path = check_output_path(folder / f"{stem}.rrd", force=force, what="recording")
-    if plot_set is None and plots is not False:
-        plot_set = _checked_plots(check_output_dir(LOG_FOLDER, what="log folder") / stem, feeds_m_s, force)
+    pending = LOG_FOLDER / "ballbar" / "<this run>"
+    default_rrd = rrd_path is None and rrd is not False
+    default_plots = plot_set is None and plots is not False
+    check_distinct(_planned(plot_set if not default_plots else plot_paths(pending / stem, feeds_m_s),
+                            rrd_path if not default_rrd else pending / f"{stem}.rrd",
+                            given_plots=not default_plots, given_rrd=not default_rrd))
+    if default_rrd or default_plots:
+        folder = (run_folder or (lambda: new_run_folder(LOG_FOLDER / "ballbar")))()
+        if default_rrd:
+            rrd_path = folder / f"{stem}.rrd"
+        if default_plots:
+            plot_set = tuple(plot_paths(folder / stem, feeds_m_s))
     return BallbarOutputs(plots=plot_set, rrd=rrd_path)

@@ -29,9 +29,9 @@ from controllers.export import (
 )
 from controllers.export.linuxcnc import write_linuxcnc
 from controllers.export.trio import write_trio
-from twin.errors import TwinError
+from twin.errors import TwinError, arg
 from twin.gcode.limits import DEFAULT_ACCEL_M_S2, drive_limits
-from twin.io import check_output_path, write_text_atomic
+from twin.io import Planned, check_distinct, check_output_path, write_text_atomic
 from twin.loop.contouring import ContouringController
 
 __all__ = ["ExportRefused", "ExportResult", "export_controller", "law_of", "machine_facts"]
@@ -127,6 +127,8 @@ def export_controller(controller, params, fmt: str, out: str | Path, *, force: b
     except ControllerError as exc:
         raise ExportRefused(str(exc)) from None
     paths = [check_output_path(p, force=force, what=f"{fmt} file") for p in texts]
+    check_distinct([Planned(p, f"{fmt} {p.suffix.lstrip('.').upper()} file", arg("out"), given=(p == out))
+                    for p in paths])
     for p, text in zip(paths, texts.values()):
         write_text_atomic(p, text)
     return ExportResult(format=fmt, controller=name, files=tuple(paths), not_held=tuple(notes))

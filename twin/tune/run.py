@@ -23,8 +23,10 @@ from pathlib import Path
 import tomli_w
 
 from controllers.contouring.files import law_to_table
+from twin.engine.checks import store_files
 from twin.engine.executors import default_workers
-from twin.io import check_output_path, write_text_atomic
+from twin.errors import arg
+from twin.io import Planned, check_distinct, check_output_path, write_text_atomic
 from twin.loop.registry import Design, friction_ff_v
 from twin.machine.machine import LinearModel
 from twin.machine.params import params_to_dict
@@ -125,6 +127,8 @@ def tune(machine_path, *, family: str, keys: str | Sequence[str], task: str, out
     if out.suffix.lower() != ".toml":
         raise TuneError(f"--out must be a .toml controller file; got {str(out)!r}")
     table = out.with_name(out.stem + ".evaluations.csv")
+    check_distinct([Planned(out, "controller file", arg("out"), given=True),
+                    Planned(table, "evaluations table", arg("out")), *store_files(table, by=arg("out"))])
     tid = _tune_id(family, law, tk, tsk, cons, machines, friction_comp, seed, n_global, robust)
     ctx = TuneContext(sweep_id=tid, start=law, keys=tk, task=tsk, constraints=cons, variants=tuple(machines),
                       friction_comp=friction_comp, seed=seed)
