@@ -299,14 +299,13 @@ CASES = [
      r"recording 'notes\.txt' already exists and this sweep did not write it; choose another path, or pass --force"),
     ("sweep-plot-of-mine", ["sweep", "--out", "mine.csv"], r"plot 'mine_fit\.png' already exists and this sweep did"),
     ("sweep-rrd-of-mine", ["sweep", "--out", "mine2.csv", "--no-plots"], r"recording 'mine2\.rrd' already exists and"),
-    ("sweep-rrd-is-the-table", ["sweep", "--out", "s.csv", "--rrd", "s.csv"], r"recording 's\.csv' is the sweep table"),
+    ("sweep-rrd-is-the-table", ["sweep", "--out", "s.csv", "--rrd", "s.csv"],
+     r"--rrd 's\.csv' is also the sweep table of --out; give each output its own path"),
     # --- every file a command writes, checked before any work (the default ones too)
     ("reproduce-existing-table", ["reproduce", "--out", "prev"],
      r"output file 'prev/table1\.csv' already exists; pass --force to overwrite it"),
     ("reproduce-existing-recording", ["reproduce", "--out", "prev_rrd", "--no-identify"],
      r"output file 'prev_rrd/reproduce_square_50mm\.rrd' already exists; pass --force to overwrite it"),
-    ("run-default-recording-exists", ["run"],
-     r"recording 'logs/run_pole-placement_circle_10mm\.rrd' already exists; pass --force to overwrite it"),
     ("ballbar-field-over-the-limit", ["ballbar", "--data", "bigfield_trace.csv", "--radius-mm", "50"],
      r"line 2 of ballbar trace .bigfield_trace\.csv. cannot be read as CSV \(field larger than field limit \(131072\)\)"),
 ]
@@ -344,8 +343,7 @@ def workdir(tmp_path, monkeypatch):
     for step in ("1e-200", "1e290"):
         (tmp_path / f"step_{step}.csv").write_text(_scaled_log(float(step)))
     (tmp_path / "jdir.csv.journal.jsonl").mkdir()
-    for folder, name in (("prev", "table1.csv"), ("prev_rrd", "reproduce_square_50mm.rrd"),
-                         ("logs", "run_pole-placement_circle_10mm.rrd")):  # what an earlier run left
+    for folder, name in (("prev", "table1.csv"), ("prev_rrd", "reproduce_square_50mm.rrd")):  # what an earlier run left
         (tmp_path / folder).mkdir()
         (tmp_path / folder / name).write_text("an earlier result")
     db = sqlite3.connect(tmp_path / "other.csv.sqlite")  # another application's database

@@ -2,6 +2,7 @@
 
 import csv
 import json
+import os
 from pathlib import Path
 
 import pytest
@@ -14,24 +15,50 @@ from twin.paper.table1 import PAPER_TABLE1, TABLE1_PATHS
 DATA = Path(__file__).parent / "data" / "table1_candidates.csv"
 
 
-@pytest.fixture(scope="module")
-def reproduced(tmp_path_factory):
-    from twin.cli import main
-
-    out = tmp_path_factory.mktemp("reproduce")
+def _reproduce(folder: Path) -> tuple[int, dict]:
+    """``twin reproduce --json --quiet`` in ``folder`` (its default outputs: a new logs/reproduce/<time>/)."""
     import io
     from contextlib import redirect_stdout
 
+    from twin.cli import main
+
     buf = io.StringIO()
-    with redirect_stdout(buf):
-        code = main(["reproduce", "--json", "--quiet", "--out", str(out)])
+    with pytest.MonkeyPatch.context() as mp, redirect_stdout(buf):
+        mp.chdir(folder)
+        code = main(["reproduce", "--json", "--quiet"])
+    return code, json.loads(buf.getvalue()) if code == 0 else {}
+
+
+@pytest.fixture(scope="module")
+def reproduced(tmp_path_factory):
+    """The main job as a newcomer runs it: no flags, in a fresh folder; (its run folder, its result, the folder)."""
+    home = tmp_path_factory.mktemp("reproduce")
+    code, res = _reproduce(home)
     assert code == 0
-    return out, json.loads(buf.getvalue())
+    out = home / Path(res["table_json"]).parent
+    assert out.parent == home / "logs" / "reproduce"
+    return out, res, home
+
+
+@pytest.mark.slow
+def test_the_main_job_runs_twice_in_one_folder_each_run_in_its_own_folder_with_equal_tables(reproduced):
+    first, res1, home = reproduced
+    code, res2 = _reproduce(home)  # the same command again: no --force needed, nothing overwritten
+    assert code == 0
+    second = home / Path(res2["table_json"]).parent
+    assert second != first and second.parent == first.parent
+    runs = sorted(p.name for p in first.parent.iterdir() if p.name != "latest")
+    assert runs == sorted([first.name, second.name])  # both kept
+    for name in ("table1.csv", "table1.json", "model_identified.json"):
+        assert (first / name).read_bytes() == (second / name).read_bytes(), name
+    assert res2["table"] == res1["table"]
+    latest = first.parent / "latest"
+    assert latest.is_symlink() and os.readlink(latest) == second.name and latest.resolve() == second.resolve()
 
 
 @pytest.mark.slow
 def test_table_has_every_path_and_controller_with_the_papers_values(reproduced):
-    _, res = reproduced
+    _, res, _ = reproduced
     rows = res["table"]
     assert [(r["path"], r["size_mm"]) for r in rows] == list(TABLE1_PATHS)
     for r in rows:
@@ -51,7 +78,7 @@ def test_table_has_every_path_and_controller_with_the_papers_values(reproduced):
 
 @pytest.mark.slow
 def test_the_main_job_runs_the_cited_reading_and_its_servo_rows_are_that_readings_table(reproduced):
-    _, res = reproduced
+    _, res, _ = reproduced
     assert res["reading"] == MAIN_READING and res["feed_mm_s"] == MAIN_FEED_MM_S
     assert res["held_out"]["rms_points"] == HELD_OUT.twin_rms_points and res["held_out"]["applies"]
     assert res["held_out"]["baselines"]["shape_mean"]["rms_points"] == HELD_OUT.shape_mean_rms_points
@@ -67,7 +94,7 @@ def test_the_main_job_runs_the_cited_reading_and_its_servo_rows_are_that_reading
 def test_runs_that_do_not_follow_are_marked_and_their_contour_figures_withheld(reproduced):
     from twin.paper.table1_text import table_text
 
-    _, res = reproduced
+    _, res, _ = reproduced
     for r in res["table"]:
         assert r["twin"]["lqr-energy"]["follows"] is False and r["max_contour_error_mm"]["lqr-energy"] is None
         for c in set(CONTROLLERS) - {"lqr-energy"}:
@@ -85,7 +112,7 @@ def test_runs_that_do_not_follow_are_marked_and_their_contour_figures_withheld(r
 def test_claims_are_reported_from_the_table(reproduced):
     from twin.paper.table1_text import table_text
 
-    _, res = reproduced
+    _, res, _ = reproduced
     claims = res["claims"]
     d = claims["designed_follows_better"]
     better = sum(r["twin"]["servo-designed"][ax] > r["twin"]["servo-baseline"][ax] for r in res["table"] for ax in "xy")
@@ -107,7 +134,7 @@ def test_claims_are_reported_from_the_table(reproduced):
 
 @pytest.mark.slow
 def test_design_comes_from_the_identified_model_close_to_the_twins_truth(reproduced):
-    _, res = reproduced
+    _, res, _ = reproduced
     truth = GantryParams()
     ident = res["identified"]
     for ax in ("x", "y"):
@@ -124,7 +151,7 @@ def test_design_comes_from_the_identified_model_close_to_the_twins_truth(reprodu
 def test_files_written_tables_and_one_recording_per_path_with_every_controller(reproduced):
     from twin.recording.reader import read_back
 
-    out, res = reproduced
+    out, res, home = reproduced
     saved = json.loads((out / "table1.json").read_text())
     assert saved["table"] == res["table"]
     with open(out / "table1.csv", newline="") as f:
@@ -137,7 +164,8 @@ def test_files_written_tables_and_one_recording_per_path_with_every_controller(r
     assert json.loads((out / "model_identified.json").read_text())["x"] == res["identified"]["x"]
     assert len(res["recordings"]) == 4
     for rrd in res["recordings"]:
-        data = read_back(rrd)
+        assert Path(rrd).parent == out.relative_to(home)  # in the run's own folder
+        data = read_back(home / rrd)
         for c in CONTROLLERS:
             assert f"x/position/{c}" in data and f"xy/{c}" in data
         assert "x/position/reference" in data and "xy/reference" in data

@@ -24,7 +24,7 @@ def add_parser(sub, common: argparse.ArgumentParser, help: str) -> None:
     p = sub.add_parser("view", parents=[common], help=help,
                        description="Opens Rerun's native viewer when a display is available; otherwise (or with "
                        "--web) serves the file with Rerun's bundled web viewer on localhost and prints the address.")
-    p.add_argument("file", metavar="FILE", help="a recording written by 'twin run' or 'twin reproduce' (logs/*.rrd)")
+    p.add_argument("file", metavar="FILE", help="a recording written by 'twin run' or 'twin reproduce' (logs/<command>/<time>/*.rrd)")
     p.add_argument("--web", action="store_true", help="use the web viewer even when a display is available")
     p.add_argument("--port", type=int, help="port of the web viewer's page (default: a free port)")
     p.add_argument("--no-browser", action="store_true", help="with --web: print the address, open no browser")
