@@ -45,13 +45,13 @@ COLLISIONS = [
      r"--rrd 'logs/sensitivity\.parquet\.sqlite-shm' is also the sweep database's shared memory written by --out"),
     # sweep
     ("sweep-rrd-on-the-fit-plot", ["sweep", "--out", "w.csv", "--rrd", "w_fit.png"],
-     r"--rrd 'w_fit\.png' is also the fit plot written by --out" + BOTH),
+     r"--rrd 'w_fit\.png' is also the plot written by --out" + BOTH),
     ("sweep-rrd-on-the-spike-plot", ["sweep", "--out", "w.csv", "--rrd", "sub/../w_spike.png"],
-     r"--rrd 'sub/\.\./w_spike\.png' is also the spike plot 'w_spike\.png' written by --out"),
+     r"--rrd 'sub/\.\./w_spike\.png' is also the plot 'w_spike\.png' written by --out"),
     ("sweep-rrd-on-the-journal", ["sweep", "--out", "w.csv", "--rrd", "w.csv.journal.jsonl"],
      r"--rrd 'w\.csv\.journal\.jsonl' is also the earlier version's journal written by --out"),
     ("sweep-default-out-rrd-on-its-plot", ["sweep", "--rrd", "logs/sweep_fit.png"],
-     r"--rrd 'logs/sweep_fit\.png' is also the fit plot written by --out"),
+     r"--rrd 'logs/sweep_fit\.png' is also the plot written by --out"),
     # compare, calibrate
     ("compare-rrd-and-png", CMP + ["--rrd", "F", "--png", "F"], r"--png 'F' is also the recording of --rrd" + BOTH),
     ("compare-rrd-and-png-spelled-apart", CMP + ["--rrd", "./F", "--png", "sub/../F"],

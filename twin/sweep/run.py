@@ -55,10 +55,10 @@ def sweep_outputs(spec: SweepSpec, out: str | Path, *, plots: bool, rrd: str | P
     outputs = []
     if plots:
         prefix = out.with_name(out.stem)
-        outputs.append(Output(prefix.with_name(prefix.name + "_fit.png"), "fit plot",
+        outputs.append(Output(prefix.with_name(prefix.name + "_fit.png"), "plot",
                               lambda rows, p: plot_fit(rows, spec, p), by=arg("out")))
         if "circle" in spec.path:
-            outputs.append(Output(prefix.with_name(prefix.name + "_spike.png"), "spike plot",
+            outputs.append(Output(prefix.with_name(prefix.name + "_spike.png"), "plot",
                                   lambda rows, p: plot_spike(rows, spec, p), by=arg("out")))
     if rrd is not None:
         given = Path(rrd) != out.with_suffix(".rrd")  # else the default <out stem>.rrd
