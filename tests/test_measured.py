@@ -3,6 +3,7 @@
 import importlib.util
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -313,8 +314,10 @@ def test_twin_compare_cli_writes_its_recording_and_plot(tmp_path, run_cli, lab):
     assert code == 2 and "has no column 'x_mm'" in err and not (tmp_path / "logs").exists()
 
 
-def test_twin_calibrate_cli_writes_the_file_and_refuses_before_any_run(tmp_path, run_cli, lab):
+def test_twin_calibrate_cli_writes_the_file_and_refuses_before_any_run(tmp_path, run_cli, lab, monkeypatch):
     from twin.machine.params import dump_params
+
+    monkeypatch.chdir(tmp_path)  # the default plot goes to a new run folder here, logs/calibrate/<time>/
 
     out = tmp_path / "cal.toml"
     start = tmp_path / "start.toml"  # the hidden machine, but for Y's friction (the parameter file's 8 N)
@@ -329,6 +332,7 @@ def test_twin_calibrate_cli_writes_the_file_and_refuses_before_any_run(tmp_path,
     assert code == 0, err
     res = json.loads(stdout)
     assert set(res["parameters"]) == {"y.coulomb_n"} and res["out"] == str(out)
+    assert Path(res["png"]).parent.parent == Path("logs", "calibrate") and Path(res["png"]).name == "calibrate_cal.png"
     v = res["parameters"]["y.coulomb_n"]
     assert v["value"] == pytest.approx(6.0, rel=0.05) and v["stderr"] > 0  # the hidden machine's 6 N, from 8 N
     assert res["fit"]["validate_window"]["tracking_error_fit_percent"]["y"] > \

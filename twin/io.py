@@ -34,6 +34,7 @@ from __future__ import annotations
 import csv
 import difflib
 import errno
+import fnmatch
 import json
 import math
 import os
@@ -292,8 +293,6 @@ def check_distinct(planned: Iterable[Planned]) -> list[Planned]:
     lock beside one (it would corrupt a store some command keeps there). The
     refusal is one :class:`OutputError` naming both paths; returns the list.
     """
-    import fnmatch
-
     items = list(planned)
     seen: list[tuple[Planned, str, tuple[int, int] | None]] = []
     for o in items:
@@ -303,9 +302,8 @@ def check_distinct(planned: Iterable[Planned]) -> list[Planned]:
             if o.pattern and p.pattern:
                 continue
             if o.pattern or p.pattern:
-                pat, other, okey = (o, p, pkey) if o.pattern else (p, o, key)
-                pat_key = resolved(pat.path.parent) if str(pat.path.parent) else resolved(".")
-                hit = (os.path.dirname(okey) == pat_key
+                pat, okey = (o, pkey) if o.pattern else (p, key)
+                hit = (os.path.dirname(okey) == resolved(pat.path.parent)
                        and fnmatch.fnmatchcase(os.path.basename(okey), os.path.normcase(pat.path.name)))
             else:
                 hit = key == pkey or (ident is not None and ident == pident)
@@ -354,9 +352,14 @@ def new_run_folder(base: str | Path) -> Path:
     every input check: a refused input must not leave a folder behind.
     """
     base = Path(base)
-    parent = base.parent if str(base.parent) else Path(".")
-    if _stat(parent, "log folder") is None:
-        check_output_dir(parent, what="log folder")
+    for folder, what in ((base.parent, "log folder"), (base, "folder of runs")):
+        if str(folder) in ("", ".") or _stat(folder, what) is not None:
+            continue
+        try:
+            folder.mkdir(exist_ok=True)  # another run may make it at the same moment
+        except OSError:
+            pass  # said in one sentence just below
+    check_output_dir(base.parent, what="log folder")
     check_output_dir(base, what="folder of runs")
     stamp, n = run_stamp(), 1
     while True:
