@@ -222,6 +222,6 @@ def test_an_earlier_default_recording_does_not_stop_a_second_run(run_cli, tmp_pa
     assert len(runs) == 2 and all((r / "run_pole-placement_step_1mm.rrd").is_file() for r in runs)
     assert latest_run(tmp_path / "logs" / "run") == runs[-1]
     # A path the user names keeps the rule: an existing file needs --force.
-    named = runs[0] / "run_pole-placement_step_1mm.rrd"
+    named = runs[0].relative_to(tmp_path) / "run_pole-placement_step_1mm.rrd"  # relative: short enough to quote
     code, _, err = run_cli(*argv, "--rrd", named)
     assert code == 2 and f"recording '{named}' already exists; pass --force to overwrite it" in err
