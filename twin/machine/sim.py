@@ -351,7 +351,8 @@ class Twin:
         ``theta_meas`` (N, 2) the feedback the controller saw, of ``u_demand`` (N, 2) what it asked for, in
         the order of :meth:`read_feedback` then :meth:`tick` (the same numbers bit for bit). The common machine
         (motor encoders, no tick plan, static friction) runs a fused loop with no call but the controller's
-        and MuJoCo's per tick; the others call :meth:`read_feedback` and :meth:`tick`. A
+        and MuJoCo's per tick; the others, and a subclass that overrides them, call :meth:`read_feedback`
+        and :meth:`tick`. A
         :class:`SimulationError` carries the tick it happened in as ``exc.tick``.
         """
         m, d = self.model, self.data
@@ -360,7 +361,9 @@ class Twin:
         rows = zip(state_log, theta_meas, theta_ref_rad, omega_ref_rad_s, u_demand)
         k = 0
         try:
-            if self._plan is not None or self._friction_dynamic or any(self._scale):
+            cls = type(self)
+            if (self._plan is not None or self._friction_dynamic or any(self._scale)
+                    or cls.tick is not Twin.tick or cls.read_feedback is not Twin.read_feedback):  # a subclass's own
                 read, tick = self.read_feedback, self.tick
                 for k, (s_row, meas_row, ref_row, wref_row, u_row) in enumerate(rows):
                     get_state(m, d, s_row, spec)
