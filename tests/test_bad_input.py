@@ -32,6 +32,7 @@ FILES = {
     "unknown_key.toml": "[x]\nleed_m = 0.005\n",
     "unknown_section.toml": "[z]\n",
     "drive_faster_than_a_step.toml": "[x]\nT_M = 1e-9\n",
+    "timestep_under_resolves.toml": "[sim]\ntimestep_s = 0.0005\n",
     "rotor_without_inertia.toml": "[x]\nrotor_inertia_kg_m2 = 1e-300\nscrew_inertia_kg_m2 = 0\n",
     "small_travel.toml": "[x]\ntravel_min_m = -0.005\ntravel_max_m = 0.005\n",
     "not_toml.toml": "[x\n",
@@ -111,11 +112,15 @@ CASES = [
     ("params-unknown-section", ["identify", "--params", "unknown_section.toml"],
      r"unknown section \[z\] in the parameter file; expected one of x, y, coupling, drive, geometry, load, sim"),
     ("params-drive-faster-than-a-step", ["design", "--params", "drive_faster_than_a_step.toml"],
-     r"\[x\] T_M must be at least the physics time step \[sim\] timestep_s = 0\.0001 s; got 1e-09 s"),
+     r"^twin: error: the X drive pole 1/T_M \(time constant 1e-09 s\) needs a physics step of at most 1e-09 s "
+     r"\(\|lambda\|\*h <= 1\), below the shortest the twin takes \(1e-06 s\); expected a softer or slower machine"),
+    ("params-timestep-under-resolves", ["run", "--params", "timestep_under_resolves.toml"],
+     r"\[sim\] timestep_s = 0\.0005 s under-resolves the Y axial mode at 923\.1 Hz \(omega\*h = 2\.9, at most 2 is "
+     r"accepted\); expected timestep_s <= 0\.00034 s or leave it out to let the twin choose$"),
     ("params-rotor-without-inertia", ["model", "--params", "rotor_without_inertia.toml"],
      # A rotor without inertia is caught as the two-mass drive's mode it would give, before MuJoCo sees it.
-     r"\[x\] the first axial mode \(.* Hz, stiffness .* N/m against .* kg\) is above what the physics step "
-     r"resolves \(1/\(pi h\) = 3183 Hz at \[sim\] timestep_s = 0\.0001 s\); expected a shorter timestep_s"),
+     r"the X axial mode at [\d.e+]+ Hz needs a physics step of at most .* s \(omega\*h <= 0\.6\), below the shortest "
+     r"the twin takes \(1e-06 s\)"),
     ("params-not-toml", ["reproduce", "--params", "not_toml.toml"], P.format("not_toml.toml") + r" is not valid TOML: "),
     ("params-not-utf8", ["run", "--params", "binary.toml"], P.format("binary.toml") + r" is not UTF-8 text; expected a TOML file"),
     ("params-missing", ["sweep", "--params", "nope.toml"], P.format("nope.toml") + r" not found; expected a TOML file"),

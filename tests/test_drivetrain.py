@@ -310,8 +310,10 @@ BAD = [
     ({"geometry": {"squareness_rad": 0.1}}, r"^\[geometry\] squareness_rad must be between -0.01 and 0.01 rad"),
     ({"load": {"payload_kg": -1.0}}, r"^\[load\] payload_kg must be a non-negative finite number \(kg\); got -1.0$"),
     ({"x": {"axial_damping_ratio": 1.5}}, r"^\[x\] axial_damping_ratio must be between 0 and 1"),
-    ({"y": {"nut_stiffness_n_m": 1e13, "bearing_stiffness_n_m": 1e13, "screw_root_diameter_m": 0.1}},
-     r"^\[y\] the first axial mode \(.* Hz, stiffness .* N/m against .* kg\) is above what the physics step resolves"),
+    ({"y": {"nut_stiffness_n_m": 1e13, "bearing_stiffness_n_m": 1e13, "screw_root_diameter_m": 0.1},
+      "sim": {"timestep_s": 1e-4}},
+     r"^\[sim\] timestep_s = 0.0001 s under-resolves the Y axial mode at .* Hz \(omega\*h = .*, at most 2 is "
+     r"accepted\); expected timestep_s <= .* s or leave it out to let the twin choose$"),
     ({"x": {"drive_mode": "voltage", "motor_damping_n_m_s_per_rad": 0.01}},
      r"^\[x\] T_M = 0.02447\d* s is longer than the motor damping alone gives \(J/b = 0.003365 s with "
      r"motor_damping_n_m_s_per_rad = 0.01\)"),

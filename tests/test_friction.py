@@ -1,5 +1,6 @@
 """The friction laws against their own analytic behaviour: LuGre's presliding, hysteresis, breakaway, sliding."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -7,7 +8,7 @@ import pytest
 
 from twin.errors import ParamsError
 from twin.machine.friction import lugre_bristle, lugre_force_n, stribeck_n
-from twin.machine.params import GantryParams, params_from_dict
+from twin.machine.params import GantryParams, SimParams, params_from_dict
 from twin.machine.sim import Twin
 
 FC, FS, VS, SIGMA0 = 50.0, 70.0, 0.002, 2e6  # N, N, m/s, N/m
@@ -134,9 +135,14 @@ def test_stiff_bristles_are_stable_at_the_step_and_too_stiff_ones_are_refused():
     p = _axis(friction_model="lugre", presliding_stiffness_n_m=1e9, presliding_damping_n_s_m=0.0, viscous_n_s_m=2000.0)
     x, v = _push(p, np.linspace(0.0, 3 * FC, 4000), 4000)
     assert np.all(np.isfinite(x)) and np.max(np.abs(v)) < 1.0
-    with pytest.raises(ParamsError, match=r"\[x\] presliding_stiffness_n_m = 1e\+13 N/m makes a presliding mode of .* Hz "
-                                          r"against .* kg, above what the physics step resolves"):
-        _axis(friction_model="lugre", presliding_stiffness_n_m=1e13)
+    # Stiffer still: left to the twin, the step shrinks to resolve them; a stated 0.1 ms is refused, naming the mode.
+    stiffer = _axis(friction_model="lugre", presliding_stiffness_n_m=1e13)
+    omega = math.sqrt(1e13 / (3e-4 / (0.010 / (2 * math.pi)) ** 2))
+    assert 0.5 < omega * stiffer.sim.timestep_s <= 0.6 and stiffer.timestep().limited_by.key == "x.presliding"
+    with pytest.raises(ParamsError, match=r"^\[sim\] timestep_s = 0.0001 s under-resolves the X presliding mode "
+                                          r"\(LuGre sigma_0 = 1e\+13 N/m against 118.4 kg\) at 46\d\d\d Hz "
+                                          r"\(omega\*h = 29, at most 1 is accepted\)"):
+        dataclasses.replace(stiffer, sim=SimParams(timestep_s=1e-4, servo_period_s=1e-4))
     with pytest.raises(ParamsError, match=r"friction_model \"lugre\" needs presliding_stiffness_n_m > 0"):
         _axis(friction_model="lugre")
 

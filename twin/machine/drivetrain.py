@@ -141,7 +141,7 @@ def axial_spring(K: float, zeta: float, m_kg: float, J_rot: float, r: float, h: 
     return omega, K_model, c_model, m_red
 
 
-def _rotating_inertia(ax: AxisParams, name: str, m_unloaded_kg: float, r: float) -> float:
+def rotating_inertia_kg_m2(ax: AxisParams, name: str, m_unloaded_kg: float, r: float) -> float:
     """Rotor and screw inertia, kg m^2: as stated, or what an equivalent inertia at the motor leaves of itself."""
     if ax.equivalent_inertia_kg_m2 is None:
         return ax.rotor_inertia_kg_m2 + ax.screw_inertia_kg_m2
@@ -215,8 +215,8 @@ def derive(x: AxisParams, y: AxisParams, coupling: CouplingParams, load: LoadPar
 
     d, (drive_x, drive_y) = derive(p.x, p.y, p.coupling, p.load, p.sim)
 
-    Raises :class:`ParamsError` for a machine the physics step cannot realise
-    (a drive faster than one step, an axial mode above what the step resolves).
+    Raises :class:`ParamsError` for a drive the physics step cannot realise
+    (the step's resolution of every mode is :mod:`twin.machine.timestep`'s).
 
     Notes
     -----
@@ -246,7 +246,7 @@ def _axis_derived(name: str, ax: AxisParams, m_unl: float, payload: float, k_cou
     """One axis' derived constants and its drive's (:func:`derive`, which holds the notes), refused where the
     physics step cannot realise them."""
     r = ax.actual_m_per_rad
-    J_rot = _rotating_inertia(ax, name, m_unl, r)
+    J_rot = rotating_inertia_kg_m2(ax, name, m_unl, r)
     J_unl = J_rot + m_unl * r * r
     m = m_unl + payload
     J = J_rot + m * r * r
@@ -265,12 +265,6 @@ def _axis_derived(name: str, ax: AxisParams, m_unl: float, payload: float, k_cou
     omega, K_model, c_model, m_red = axial_spring(K, ax.axial_damping_ratio, m, J_rot, r, h)
     if ax.rigid_screw:  # no spring in the model: carriage and rotor are one body at the motor
         K_model = c_model = 0.0
-    elif omega * h > 2.0:
-        raise ParamsError(
-            f"[{name}] the first axial mode ({omega / (2 * math.pi):.4g} Hz, stiffness {K:.3g} N/m against "
-            f"{m_red:.3g} kg) is above what the physics step resolves (1/(pi h) = "
-            f"{1.0 / (math.pi * h):.0f} Hz at [sim] timestep_s = {h!r} s); expected a shorter timestep_s"
-        )
     friction_v = 1.0 / k_u
     derived = AxisDerived(
         moving_mass_kg=m,

@@ -203,6 +203,8 @@ class ModelReport:
     drive: dict[str, dict[str, Any]]
     friction: dict[str, dict[str, float]]
     timestep_s: float
+    timestep: dict[str, Any] = field(default_factory=dict)
+    timestep_text: str = ""
     sources: dict[str, str] = field(default_factory=dict)
     single_axis: bool = False
 
@@ -226,7 +228,8 @@ class ModelReport:
             "moving_mass_kg": self.moving_mass_kg, "inertia_kg_m2": self.inertia_kg_m2,
             "axial_stiffness_n_m": self.axial_stiffness_n_m, "axial_mode_hz": self.axial_mode_hz,
             "axial_mode_hz_linearised": self.axial_mode_hz_linearised, "torque_limit_n_m": self.torque_limit_n_m,
-            "drive": self.drive, "friction": self.friction, "sources": self.sources,
+            "drive": self.drive, "friction": self.friction, "timestep_s": self.timestep_s, "timestep": self.timestep,
+            "sources": self.sources,
             "paper_eq17": {"A": paper_model()[0].tolist(), "B": paper_model()[1].tolist()},
             **({"warning": self.warning} if self.warning else {}),
         }
@@ -283,6 +286,8 @@ class ModelReport:
                 f"  {ax} friction at the motor: nut {f['nut_drag_n_m'] * 1e3:.2f} mN m + guides "
                 f"{f['guide_coulomb_n_m'] * 1e3:.2f} mN m = {f['total_coulomb_n_m'] * 1e3:.2f} mN m "
                 f"({f['coulomb_v']:.3f} V of command); viscous {f['viscous_n_m_s_rad']:.3g} N m s/rad")
+        if self.timestep_text:
+            lines.append(f"  {self.timestep_text}")
         return "\n".join(lines + ([self.warning] if self.warning else []))
 
 
@@ -324,6 +329,8 @@ def model_report(params: GantryParams | None = None) -> ModelReport:
         drive={k: p.drive_constants(k).to_dict() for k in per},
         friction=friction_at_motor(p.derived()),
         timestep_s=p.sim.timestep_s,
+        timestep=p.timestep().to_dict(),
+        timestep_text=p.timestep().text(),
         sources=p.sources(),
         single_axis=p.machine.single_axis,
     )

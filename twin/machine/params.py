@@ -57,7 +57,6 @@ from twin.machine.axis_params import (
     default_y,
 )
 from twin.machine.drivetrain import AxisDerived, Derived, derive
-from twin.machine.friction import presliding_mode_rad_s
 from twin.machine.sections import (
     DEFAULT_TIMESTEP_S,
     CouplingParams,
@@ -67,6 +66,7 @@ from twin.machine.sections import (
     MachineParams,
     SimParams,
 )
+from twin.machine.timestep import TimestepChoice, check_timestep, choose_timestep, modes
 
 __all__ = [
     "AxisParams",
@@ -121,38 +121,34 @@ class GantryParams:
         if self.machine.single_axis and (self.coupling.k_wx_uy or self.coupling.k_wy_ux):
             raise ParamsError("[coupling] must be 0 on a table of one axis ([machine] axes = [\"x\"]); got "
                               f"k_wx_uy = {self.coupling.k_wx_uy!r}, k_wy_ux = {self.coupling.k_wy_ux!r}")
-        for name, ax in (("x", self.x), ("y", self.y)):
-            # The drive is pre-warped with exp(h / T_M) (twin.machine.drivetrain): a drive faster
-            # than one physics step is not resolved.
-            if ax.T_M is not None and ax.T_M < self.sim.timestep_s:
-                raise ParamsError(
-                    f"[{name}] T_M must be at least the physics time step [sim] timestep_s = "
-                    f"{self.sim.timestep_s!r} s; got {ax.T_M!r} s"
-                )
+        # The physics step: chosen from the machine's modes when the file states none, else checked against them.
+        all_modes = modes(self.x, self.y, self.load)
+        if self.sim.timestep_stated:
+            choice = check_timestep(all_modes, self.sim.timestep_s, self.sim.servo_period_s)
+        else:
+            loops = tuple(a.velocity_loop_period_s for a in (self.x, self.y) if a.velocity_loop_period_s is not None)
+            choice = choose_timestep(all_modes, self.sim.servo_period_s, loops)
+            object.__setattr__(self, "sim", self.sim.with_chosen_timestep(choice.timestep_s))
+        object.__setattr__(self, "_timestep", choice)
         # Derived once here (frozen, so it stays valid): refuses what the physics cannot realise.
         derived, drives = derive(self.x, self.y, self.coupling, self.load, self.sim)
         object.__setattr__(self, "_derived", derived)
         object.__setattr__(self, "_drives", drives)
-        for name, ax, d in (("x", self.x, derived.x), ("y", self.y, derived.y)):
-            self._check_steps(name, ax, d)
+        for name, ax in (("x", self.x), ("y", self.y)):
+            self._check_loop_period(name, ax)
 
-    def _check_steps(self, name: str, ax: AxisParams, d: AxisDerived) -> None:
-        """A velocity loop's period on the physics grid; LuGre's presliding mode resolved by the step."""
+    def _check_loop_period(self, name: str, ax: AxisParams) -> None:
+        """A velocity loop's period on the physics grid."""
         h = self.sim.timestep_s
         if ax.velocity_loop_period_s is not None:
             n = ax.velocity_loop_period_s / h
             if abs(n - round(n)) > 1e-9 * n or round(n) < 1:
                 raise ParamsError(f"[{name}] velocity_loop_period_s must be a whole number of physics steps "
                                   f"([sim] timestep_s = {h!r} s); got {ax.velocity_loop_period_s!r} s")
-        if ax.friction_model == "lugre":
-            # The bristles' mode against the carriage's mass at the guides (applied explicitly each step).
-            m = d.inertia_kg_m2 / d.m_per_rad ** 2 if ax.rigid_screw else d.moving_mass_kg
-            omega = presliding_mode_rad_s(ax.presliding_stiffness_n_m, m)
-            if omega * h > 1.0:
-                raise ParamsError(f"[{name}] presliding_stiffness_n_m = {ax.presliding_stiffness_n_m:g} N/m makes a "
-                                  f"presliding mode of {omega / (2 * math.pi):.4g} Hz against {m:.4g} kg, above what "
-                                  f"the physics step resolves at [sim] timestep_s = {h!r} s (1/(2 pi h) = "
-                                  f"{1 / (2 * math.pi * h):.0f} Hz); expected a softer bristle or a shorter step")
+
+    def timestep(self) -> TimestepChoice:
+        """The physics step, stated or chosen, and why (:mod:`twin.machine.timestep`)."""
+        return self._timestep
 
     @property
     def axes(self) -> tuple[str, ...]:
@@ -354,7 +350,7 @@ def params_from_dict(data: Mapping[str, Any]) -> GantryParams:
             values[key] = _coerce(section, key, value)
             stated.add(f"{section}.{key}")
         if cls is SimParams and "timestep_s" not in values:
-            values["timestep_s"] = None  # the physics step follows the servo period (SimParams)
+            values["timestep_s"] = None  # the twin chooses the physics step from the machine's modes
         if cls is AxisParams:
             values = _axis_values(section, values)
         kwargs[section] = dataclasses.replace(_defaults(section, data), **values)
@@ -415,6 +411,8 @@ def params_to_dict(params: GantryParams) -> dict[str, dict[str, Any]]:
     for section in _SECTIONS:
         obj = getattr(params, section)
         out[section] = {k: plain(v) for k, v in dataclasses.asdict(obj).items() if v is not None}
+        if section == "sim" and not obj.timestep_stated:
+            out[section].pop("timestep_s")  # chosen by the twin: a file read back chooses it again
         if out[section].get("equivalent_inertia_kg_m2") is not None:
             out[section].pop("rotor_inertia_kg_m2", None)  # the equivalent inertia sets the rotor's: one of the two
     return out

@@ -102,10 +102,11 @@ class SimParams:
     Parameters
     ----------
     timestep_s : float or None
-        Physics time step, s (MuJoCo ``opt.timestep``). ``None`` (not stated)
-        follows the servo period: the largest step of at most
-        :data:`DEFAULT_TIMESTEP_S` that divides it (1e-4 s at the default
-        1 ms; 2.5e-4 s / 3 for a 4 kHz servo; the servo period itself below 0.1 ms).
+        Physics time step, s (MuJoCo ``opt.timestep``). ``None`` (not stated):
+        the twin chooses it from the machine's modes when the machine is built
+        (:mod:`twin.machine.timestep`); a section on its own holds the largest
+        step of at most :data:`DEFAULT_TIMESTEP_S` that divides the servo
+        period until then. :attr:`timestep_stated` says which.
     servo_period_s : float
         Servo (controller and encoder sampling) period, s, down to 1e-5 s; an
         integer multiple of ``timestep_s``.
@@ -120,13 +121,25 @@ class SimParams:
 
     def __post_init__(self) -> None:
         T = self.servo_period_s
+        # Not a field: a parameter file cannot state it, and a chosen step compares equal to the same step stated.
+        object.__setattr__(self, "_timestep_stated", self.timestep_s is not None)
         if self.timestep_s is None and isinstance(T, (int, float)) and math.isfinite(T) and T > 0:
-            # The physics step follows the servo period: the fewest steps of at most 0.1 ms per tick
-            # (exactly 0.1 ms whenever that divides the period, as before the step followed it).
+            # Until the machine chooses (GantryParams): the fewest steps of at most 0.1 ms per tick.
             ratio = T / DEFAULT_TIMESTEP_S
             n = max(1, math.ceil(ratio * (1.0 - 1e-9)))
             h = DEFAULT_TIMESTEP_S if abs(ratio - round(ratio)) <= 1e-9 * ratio and ratio >= 1 else T / n
             object.__setattr__(self, "timestep_s", h)
+
+    @property
+    def timestep_stated(self) -> bool:
+        """True when ``timestep_s`` was given; False when the twin chooses it."""
+        return self.__dict__.get("_timestep_stated", True)
+
+    def with_chosen_timestep(self, h: float) -> "SimParams":
+        """A copy whose step is ``h``, chosen by the twin (still not stated)."""
+        out = SimParams(timestep_s=h, servo_period_s=self.servo_period_s, noslip_iterations=self.noslip_iterations)
+        object.__setattr__(out, "_timestep_stated", False)
+        return out
 
     def validate(self) -> None:
         _in_range("[sim] servo_period_s", self.servo_period_s, 1e-5, 0.1, "s")
