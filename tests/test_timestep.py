@@ -36,7 +36,7 @@ def _at(p: GantryParams, h: float) -> GantryParams:
     return dataclasses.replace(p, sim=SimParams(timestep_s=h, servo_period_s=p.sim.servo_period_s))
 
 
-# The step each example machine gets (docs/architecture.md, "The physics step"), and what sets it.
+# The step each example machine gets (models/README.md, "The physics step"), and what sets it.
 EXAMPLE_STEPS = {
     "fast_router.toml": (2e-4, True),  # stated
     "heavy_table.toml": (1e-4, False),
@@ -61,6 +61,14 @@ def test_the_default_machine_keeps_its_step_and_the_examples_theirs():
         q = load_params(EXAMPLES / name)
         assert (q.sim.timestep_s, q.sim.timestep_stated) == (pytest.approx(h, rel=1e-12), stated), name
     assert sorted(EXAMPLE_STEPS) == sorted(f.name for f in EXAMPLES.glob("*.toml"))
+
+
+def test_the_friction_time_constant_is_the_model_files():
+    from twin.machine.mjcf import build_model
+    from twin.machine.timestep import FRICTION_TIME_CONSTANT_S
+
+    m = build_model(GantryParams())
+    assert set(m.dof_solref[:, 0].tolist()) == {FRICTION_TIME_CONSTANT_S}  # solreffriction of every joint
 
 
 def test_rigid_and_stiff_machines_get_the_step_their_modes_ask():

@@ -23,7 +23,7 @@ keys below; examples in ``examples/params/``, each value's source in
     [load]
     payload_kg = 0.0         # on the Y table, carried by X too
     [sim]
-    timestep_s = 1e-4
+    timestep_s = 1e-4        # optional: left out, the twin chooses it (twin.machine.timestep)
     servo_period_s = 1e-3
 
 Every key is optional and defaults to the paper's machine. A file states

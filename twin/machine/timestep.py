@@ -14,7 +14,7 @@ The modes are continuous properties of the parts (none depends on the step):
 - **Coulomb smoothing** (real), once if any joint has Coulomb friction (MuJoCo's friction loss): the
   friction constraint's time constant ``τ_f`` (``solreffriction`` in ``models/gantry.xml``), ``λ = 1/τ_f``.
 
-**The rule** (docs/architecture.md, "The physics step"): the step is the largest ``h = T/n`` (``T`` the
+**The rule** (models/README.md, "The physics step"): the step is the largest ``h = T/n`` (``T`` the
 servo period, ``n ≥ 1`` whole, and each velocity loop's period a whole number of steps) with
 ``ω h ≤ 0.6`` for every oscillatory mode and ``|λ| h ≤ 1`` for the drive pole and the current loop
 (``≤ 0.5`` for the Coulomb smoothing). Why these bounds, for MuJoCo's semi-implicit Euler
