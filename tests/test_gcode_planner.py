@@ -225,8 +225,9 @@ def test_bad_planner_settings_are_refused():
         PlannerConfig(kind="spline")
     with pytest.raises(TwinError, match="planner accel must be a positive finite number of mm/s\\^2; got -1000"):
         PlannerConfig(accel_m_s2=-1.0)
-    with pytest.raises(TwinError, match="look-ahead must be a whole number of at least 2"):
-        PlannerConfig(lookahead=1)
+    for bad in (1, 100_001, 10**12, True, 2.5):
+        with pytest.raises(TwinError, match="lookahead must be a whole number of pieces from 2 to 100,000"):
+            PlannerConfig(lookahead=bad)
     with pytest.raises(TwinError, match="program origin must be a finite pair"):
         load_program("x.ngc", text="G1 X1 F100\n", origin_xy_m=(math.nan, 0.0))
     with pytest.raises(TwinError, match=r"x\.ngc:1: the program has no XY motion"):

@@ -318,12 +318,36 @@ def read_toml(path: str | Path, *, what: str, error: type[TwinError] = TwinError
 
     text = read_input_text(path, what=what, expected="a TOML file", error=error)
     try:
-        return tomllib.loads(text)
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise error(f"{what} {shown(path)} is not valid TOML: {exc}") from None
     except RecursionError:
         raise error(f"{what} {shown(path)} nests arrays or tables too deeply to read; expected a TOML file "
                     f"of a few levels") from None
+    except ValueError:  # Python's own limit on the digits of an integer it converts (4300)
+        m = re.search(r"[0-9_]{4000,}", text)
+        line = f" (line {text.count(chr(10), 0, m.start()) + 1})" if m else ""
+        raise error(f"{what} {shown(path)} holds a number of thousands of digits{line}; expected a number a TOML "
+                    f"file can hold (integers from -2**63 to 2**63 - 1, or a float such as 1e30)") from None
+    _check_toml_integers(data, (), f"{what} {shown(path)}", error)
+    return data
+
+
+_INT64 = (-(2**63), 2**63 - 1)
+
+
+def _check_toml_integers(value: Any, key: tuple[str, ...], name: str, error: type[TwinError]) -> None:
+    """Refuse an integer TOML cannot hold (TOML's are 64-bit): no reader downstream then meets a 400-digit one."""
+    if isinstance(value, dict):
+        for k, v in value.items():
+            _check_toml_integers(v, (*key, str(k)), name, error)
+    elif isinstance(value, list):
+        for v in value:
+            _check_toml_integers(v, key, name, error)
+    elif isinstance(value, int) and not isinstance(value, bool) and not _INT64[0] <= value <= _INT64[1]:
+        where = (f"[{'.'.join(key[:-1])}] " if len(key) > 1 else "") + (key[-1] if key else "a value")
+        raise error(f"{name}: {where} is an integer of {len(str(abs(value)))} digits; expected a number a TOML "
+                    f"file can hold (integers from -2**63 to 2**63 - 1, or a float such as 1e30)")
 
 
 def read_json(path: str | Path, *, what: str, expected: str, error: type[TwinError] = TwinError) -> Any:

@@ -6,7 +6,9 @@ Comments ``( )`` and ``;`` are removed, spaces squeezed out and letters
 upper-cased; :meth:`LineCursor.value` reads a number, a ``[ ]`` expression
 with ``+ - * / MOD **`` (LinuxCNC's precedence) or a unary function of one
 (degrees, as LinuxCNC). Every failure is a :class:`~twin.errors.GcodeError`
-naming the file and line.
+naming the file and line; so is an expression nested deeper than
+:data:`MAX_NESTING` (brackets, functions and signs), before Python's own
+recursion limit could end the read with a traceback.
 """
 
 from __future__ import annotations
@@ -22,6 +24,9 @@ _FUNCTIONS = {
     "LN": math.log, "ROUND": lambda v: float(math.floor(v + 0.5)), "SIN": lambda v: math.sin(math.radians(v)),
     "SQRT": math.sqrt, "TAN": lambda v: math.tan(math.radians(v)),
 }
+MAX_NESTING = 64
+"""Deepest nesting of one expression: ``[``, a function's argument and a unary sign each add a level."""
+
 _NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)")
 
 
@@ -50,6 +55,7 @@ class LineCursor:
             i += 1
         self.s = "".join(out)
         self.i = 0
+        self.depth = 0
 
     def fail(self, message: str):
         raise GcodeError(self.file, self.lineno, message)
@@ -69,8 +75,21 @@ class LineCursor:
         self.i = m.end()
         return float(m.group(0))
 
+    def _nest(self, word: str) -> None:
+        self.depth += 1
+        if self.depth > MAX_NESTING:
+            self.fail(f"{word}: the expression nests more than {MAX_NESTING} levels deep (brackets, functions and "
+                      f"signs); expected at most {MAX_NESTING}")
+
     def value(self, word: str) -> float:
         """A real value: a number, an expression, or a unary function of an expression."""
+        self._nest(word)
+        try:
+            return self._value(word)
+        finally:
+            self.depth -= 1
+
+    def _value(self, word: str) -> float:
         ch = self.peek()
         if ch == "[":
             return self.expression(word)
@@ -146,10 +165,12 @@ class LineCursor:
         return v
 
     def _operand(self, word: str) -> float:
-        if self.peek() == "-":  # unary minus inside an expression
-            self.i += 1
-            return -self._operand(word)
-        if self.peek() == "+":
-            self.i += 1
-            return self._operand(word)
-        return self.value(word)
+        sign, depth = 1.0, self.depth
+        try:
+            while self.peek() in ("-", "+"):  # unary signs inside an expression, each a level of nesting
+                self._nest(word)
+                sign = -sign if self.s[self.i] == "-" else sign
+                self.i += 1
+            return sign * self.value(word)
+        finally:
+            self.depth = depth

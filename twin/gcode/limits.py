@@ -9,7 +9,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from twin.errors import TwinError
+from twin.errors import TwinError, arg
+from twin.io import brief
 from twin.gcode.profile import KINDS
 
 DEFAULT_ACCEL_M_S2 = 0.5
@@ -21,6 +22,8 @@ DEFAULT_TOLERANCE_M = 1e-5
 DEFAULT_LOOKAHEAD = 128
 """Look-ahead queue, in pieces: deeper than grbl's planner buffer (BLOCK_BUFFER_SIZE 16 on
 the AVR, planner.h; 36 in grblHAL)."""
+MAX_LOOKAHEAD = 100_000
+"""Deepest look-ahead queue, in pieces (a queue longer than a program plans as one of the whole program)."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -38,7 +41,7 @@ class PlannerConfig:
     tolerance_m : float
         Path tolerance when the program states no G64 P, m.
     lookahead : int
-        Depth of the look-ahead queue, pieces (>= 2).
+        Depth of the look-ahead queue, pieces (2 to :data:`MAX_LOOKAHEAD`).
     rapid_m_s : float or None
         Speed of G0, m/s (None: the machine's maximum for the direction).
     """
@@ -59,8 +62,10 @@ class PlannerConfig:
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise TwinError(f"planner {name.split('_')[0]} must be a positive finite number of {unit}; "
                                 f"got {v * scale if isinstance(v, (int, float)) else v!r}")
-        if not isinstance(self.lookahead, int) or self.lookahead < 2:
-            raise TwinError(f"planner look-ahead must be a whole number of at least 2 pieces; got {self.lookahead!r}")
+        if isinstance(self.lookahead, bool) or not isinstance(self.lookahead, int) \
+                or not 2 <= self.lookahead <= MAX_LOOKAHEAD:
+            raise TwinError(f"planner {arg('lookahead')} must be a whole number of pieces from 2 to {MAX_LOOKAHEAD:,}; "
+                            f"got {brief(self.lookahead)}")
         if self.rapid_m_s is not None and not (math.isfinite(self.rapid_m_s) and self.rapid_m_s > 0):
             raise TwinError(f"rapid speed must be a positive finite number of mm/s; got {self.rapid_m_s * 1e3!r}")
 

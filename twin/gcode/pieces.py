@@ -252,6 +252,9 @@ def _junctions(pieces: list[Piece], stop: np.ndarray, phi: np.ndarray, lim: Mach
 
 def _passes(pieces: list[Piece], vj: np.ndarray, lookahead: int) -> np.ndarray:
     n = len(pieces)
+    if n == 0:  # a program whose moves are all of zero length
+        return vj
+    lookahead = min(lookahead, n)  # a queue longer than the program sees what a queue of the whole program sees
     L = np.array([p.length_m for p in pieces])
     a = np.array([p.a_t if p.seg is not None else math.inf for p in pieces])
     jt = np.array([p.j_t if p.j_t is not None else math.inf for p in pieces])

@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from twin.errors import TwinError
+from twin.errors import GcodeError, TwinError
 from twin.gcode.blocks import Program
 from twin.gcode.limits import (  # noqa: F401 (re-exported: the planner's settings live beside it)
     DEFAULT_ACCEL_M_S2,
@@ -262,6 +262,10 @@ def plan_program(program: Program, params, config: PlannerConfig | None = None, 
         check_travel_geometry(geometry, travel)
     lim = machine_limits(params, cfg)
     pieces = _pieces(program, cfg.tolerance_m)
+    if not any(p.seg is not None for p in pieces):
+        b = program.blocks[0]
+        raise GcodeError(program.source, b.line, f"the program's moves are too short to plan (the longest is "
+                         f"{max(g.length_m for g in geometry.segments):.3g} m); expected a move of a resolvable length")
     stop, phi = _classify(pieces, program.blocks)
     clamped = _limits(pieces, lim, cfg, program.blocks, phi)
     vj = _passes(pieces, _junctions(pieces, stop, phi, lim, T), cfg.lookahead)
