@@ -86,7 +86,6 @@ from twin.errors import DataError, TwinError, arg
 from twin.io import OutputError, check_output_path, shown
 
 
-
 def describe_write_error(exc: BaseException, path: Path) -> str:
     """What a failed write of ``path`` says, in the user's words: "no space" for a full disk or file-size limit.
 

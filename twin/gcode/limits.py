@@ -10,8 +10,8 @@ import math
 from dataclasses import dataclass
 
 from twin.errors import TwinError, arg
-from twin.io import brief
 from twin.gcode.profile import KINDS
+from twin.io import brief
 
 DEFAULT_ACCEL_M_S2 = 0.5
 """Default per-axis acceleration limit, m/s^2 (500 mm/s^2, the twin's path default)."""
