@@ -135,7 +135,8 @@ def design(model=None, *, machine: Machine | None = None, poles: Sequence[comple
 
 @_checked
 def run(machine: Machine, controller: Any, path, *, design: Design | None = None, seed: int = 0,
-        friction_comp: bool = False, allow_unstable: bool = False, twin=None) -> RunResult:
+        friction_comp: bool = False, allow_unstable: bool = False, twin=None,
+        max_sim_hours: float | None = None) -> RunResult:
     """One closed-loop run of ``controller`` on ``machine`` along ``path`` (:func:`twin.loop.run.run`).
 
     result = run(machine, "pole-placement", circle(radius_mm=10))
@@ -146,7 +147,7 @@ def run(machine: Machine, controller: Any, path, *, design: Design | None = None
     edge) or a :class:`twin.paths.Reference` sampled for this machine.
     """
     return _run(machine, resolve_controller(controller, machine, design), path, design=design, seed=seed,
-                friction_comp=friction_comp, allow_unstable=allow_unstable, twin=twin)
+                friction_comp=friction_comp, allow_unstable=allow_unstable, twin=twin, max_sim_hours=max_sim_hours)
 
 
 # ------------------------------------------------------------------ the machine shop
@@ -155,7 +156,8 @@ def run(machine: Machine, controller: Any, path, *, design: Design | None = None
 @_checked
 def ballbar(machine: Machine, controller: Any = "pole-placement", *, radius_mm: float = 50.0,
             feeds_mm_s: Sequence[float] = (10.0,), center_mm: Sequence[float] = (0.0, 0.0),
-            friction_comp: bool = False, seed: int = 0, design: Design | None = None):
+            friction_comp: bool = False, seed: int = 0, design: Design | None = None,
+            max_sim_hours: float | None = None):
     """ISO 230-4 circular tests (CCW and CW with feed-in and overshoot arcs), one per feed, with the diagnosis.
 
     result = ballbar(machine, "servo-designed", radius_mm=50, feeds_mm_s=(10, 30))
@@ -170,7 +172,7 @@ def ballbar(machine: Machine, controller: Any = "pole-placement", *, radius_mm: 
                         feeds_m_s=tuple(_mm(f, "feeds_mm_s") * 1e-3 for f in _seq(feeds_mm_s, "feeds_mm_s")),
                         center_xy_m=tuple(_mm(c, "center_mm", positive=False) * 1e-3 for c in
                                           _seq(center_mm, "center_mm", 2)),
-                        friction_comp=friction_comp, seed=seed, designs=design)
+                        friction_comp=friction_comp, seed=seed, designs=design, max_sim_hours=max_sim_hours)
 
 
 @_checked

@@ -7,7 +7,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from twin.cli.common import floats, seed
+from twin.cli.common import add_max_sim_hours, floats, seed
 from twin.errors import TwinError
 from twin.iso230.outputs import ballbar_outputs
 from twin.iso230.run import (
@@ -77,7 +77,8 @@ def _twin_test(args, params, radius: float, center, feeds):
     motions = build_motions(params, radius, feeds or [10e-3], center_xy_m=center,
                             accel_m_s2=_positive("--accel-mm-s2", args.accel_mm_s2, "mm/s^2") * 1e-3,
                             overshoot_deg=args.overshoot_deg,
-                            feed_in_m=_positive("--feed-in-mm", args.feed_in_mm, "mm") * 1e-3)
+                            feed_in_m=_positive("--feed-in-mm", args.feed_in_mm, "mm") * 1e-3,
+                            max_sim_hours=args.max_sim_hours)
     return (f"ballbar_{controller}_{args.radius_mm:g}mm", [m.feed_m_s for m in motions],
             lambda: ballbar_test(params, controller=controller, motions=motions, friction_comp=args.friction_comp,
                                  seed=args.seed))
@@ -113,4 +114,5 @@ def add_parser(sub, common: argparse.ArgumentParser, help: str) -> None:
     p.add_argument("--rrd", metavar="PATH", help="recording path (default logs/ballbar_<controller>_<R>mm.rrd)")
     p.add_argument("--no-rrd", action="store_true", help="write no recording")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
+    add_max_sim_hours(p)
     p.set_defaults(func=cmd)

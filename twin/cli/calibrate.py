@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from twin import api as twin
-from twin.cli.common import default_rrd, names
+from twin.cli.common import add_max_sim_hours, default_rrd, names
 from twin.cli.compare import add_log_arguments, controllers_for, read_logs, window
 from twin.errors import TwinError
 from twin.io import check_output_path
@@ -40,7 +40,7 @@ def cmd(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
     cal = calibrate(machine, controllers, logs, args.free, fit_window_s=args.fit_window,
                     validate_window_s=args.validate_window, validate_logs=validate, global_search=not args.no_global,
                     seed=args.seed, workers=args.workers, max_evaluations=args.max_evaluations, progress=progress,
-                    target=args.target)
+                    target=args.target, max_sim_hours=args.max_sim_hours)
     path = cal.write(out, force=args.force)
     png = cal.save_png(png or default_rrd(f"calibrate_{Path(args.out).stem}.png"), force=True) if not args.no_png else None
     rrd = cal.save_rrd(rrd, force=True) if rrd is not None else None
@@ -77,4 +77,5 @@ def add_parser(sub, common: argparse.ArgumentParser, help: str) -> None:
     p.add_argument("--rrd", metavar="PATH", help="also write a Rerun recording of the residuals")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.add_argument("--force", action="store_true", help="overwrite existing output files")
+    add_max_sim_hours(p)
     p.set_defaults(func=cmd)

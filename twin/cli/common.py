@@ -51,6 +51,15 @@ def seed(text: str) -> int:
     return seed
 
 
+def add_max_sim_hours(p: argparse.ArgumentParser) -> None:
+    """``--max-sim-hours H``: the cap on a command's total simulated machine time (twin.loop.budget)."""
+    from twin.loop.budget import DEFAULT_MAX_SIM_HOURS
+
+    p.add_argument("--max-sim-hours", dest="max_sim_hours", type=float, metavar="H",
+                   help=f"run even if the job simulates more than {DEFAULT_MAX_SIM_HOURS:g} h of machine time in "
+                        f"total, up to H hours (the estimate is checked before any run)")
+
+
 def matrix(M: np.ndarray) -> list:
     return np.round(np.asarray(M, float), 12).tolist()
 

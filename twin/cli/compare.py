@@ -7,9 +7,10 @@ from pathlib import Path
 from typing import Any
 
 from twin import api as twin
-from twin.cli.common import default_rrd, seed
+from twin.cli.common import add_max_sim_hours, default_rrd, seed
 from twin.errors import TwinError
 from twin.io import check_output_path
+from twin.loop.budget import check_sim_time, how_many
 from twin.loop.registry import check_controller
 from twin.measured import (
     POSITIONS,
@@ -83,10 +84,13 @@ def cmd(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
     png = check_output_path(args.png, force=args.force, what="plot") if args.png and not args.no_png else None
     if rrd is not None and png is not None and rrd.resolve() == png.resolve():
         raise TwinError(f"--rrd and --png name the same file {str(rrd)!r}; expected two paths")
+    total = sum(log.duration_s for log in logs)
+    check_sim_time(total, how_many(len(logs), "log", total / len(logs)), max_sim_hours=args.max_sim_hours)
     results, texts = [], []
     for log, controller, stem in zip(logs, controllers, stems):
         cmp = compare(machine, controller, log, align=args.align, max_offset_s=args.max_offset_s,
-                      window_s=args.window, position=args.position, seed=args.seed, allow_unstable=args.allow_unstable)
+                      window_s=args.window, position=args.position, seed=args.seed, allow_unstable=args.allow_unstable,
+                      max_sim_hours=args.max_sim_hours)
         # After the work: the default creates logs/, which a refused input must not leave behind.
         r = cmp.save_rrd(rrd or default_rrd(f"compare_{stem}.rrd"), force=True) if not args.no_rrd else None
         g = cmp.save_png(png or default_rrd(f"compare_{stem}.png"), force=True) if not args.no_png else None
@@ -113,4 +117,5 @@ def add_parser(sub, common: argparse.ArgumentParser, help: str) -> None:
     p.add_argument("--png", metavar="PATH", help="plot path (default logs/compare_<log>.png)")
     p.add_argument("--no-png", action="store_true", help="write no plot")
     p.add_argument("--force", action="store_true", help="overwrite an existing --rrd or --png file")
+    add_max_sim_hours(p)
     p.set_defaults(func=cmd)

@@ -6,7 +6,13 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from twin.cli.common import default_rrd, floats, load_design_model, seed
+from twin.cli.common import (
+    add_max_sim_hours,
+    default_rrd,
+    floats,
+    load_design_model,
+    seed,
+)
 from twin.cli.plan import add_planner_arguments, load_plan
 from twin.errors import TwinError
 from twin.gcode import program_run
@@ -36,7 +42,8 @@ def cmd(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
 
         controller = load_controller_file(args.controller_file)
     result = twin.run(machine, controller, reference, seed=args.seed,
-                      friction_comp=args.friction_comp, allow_unstable=args.allow_unstable)
+                      friction_comp=args.friction_comp, allow_unstable=args.allow_unstable,
+                      max_sim_hours=args.max_sim_hours)
     if plan is not None:
         return _program(args, machine, plan, result, rrd, model.source)
     if not args.no_rrd:  # after the run: the default creates logs/, which a refused input must not leave behind
@@ -128,4 +135,5 @@ def add_parser(sub, common: argparse.ArgumentParser, help: str) -> None:
                    "transfer function, PID or lead-lag per axis, a pid-ff, ccc or zpetc; a LinuxCNC .ini; a TrioBASIC "
                    ".bas)")
     add_planner_arguments(p)
+    add_max_sim_hours(p)
     p.set_defaults(func=cmd)

@@ -5,7 +5,14 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from twin.cli.common import load_design_model, names, note, resumable, seed
+from twin.cli.common import (
+    add_max_sim_hours,
+    load_design_model,
+    names,
+    note,
+    resumable,
+    seed,
+)
 from twin.gcode.program import sweep_path_name
 from twin.gsa import DEFAULTS as D
 from twin.gsa import KPIS, sensitivity, study_from_sources
@@ -29,7 +36,8 @@ def cmd(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
         result = sensitivity(params, study, args.out, model=load_design_model(args, params), plots=not args.no_plots,
                              rrd=False if args.no_rrd else (args.rrd or True), workers=args.workers,
                              scheduler=args.scheduler, force=args.force,
-                             progress=sw.Progress(enabled=not args.quiet, label="twin sensitivity"), notify=note)
+                             progress=sw.Progress(enabled=not args.quiet, label="twin sensitivity"), notify=note,
+                             max_sim_hours=args.max_sim_hours)
     return result.to_dict(), result.text()
 
 
@@ -82,4 +90,5 @@ def add_parser(sub, common: argparse.ArgumentParser, help: str) -> None:
     p.add_argument("--rrd", metavar="PATH", help="the recording (default <out>.rrd)")
     p.add_argument("--no-rrd", action="store_true", help="write no recording")
     p.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
+    add_max_sim_hours(p)
     p.set_defaults(func=cmd)

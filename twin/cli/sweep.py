@@ -5,7 +5,15 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from twin.cli.common import floats, load_design_model, names, note, resumable, seed
+from twin.cli.common import (
+    add_max_sim_hours,
+    floats,
+    load_design_model,
+    names,
+    note,
+    resumable,
+    seed,
+)
 from twin.machine.params import load_params
 
 
@@ -21,7 +29,7 @@ def cmd(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
         outcome = sw.friction_sweep(
             spec, params, args.out, model=load_design_model(args, params), plots=not args.no_plots,
             rrd=False if args.no_rrd else (args.rrd or True), workers=args.workers, scheduler=args.scheduler,
-            force=args.force, progress=sw.Progress(enabled=not args.quiet), notify=note)
+            force=args.force, progress=sw.Progress(enabled=not args.quiet), notify=note, max_sim_hours=args.max_sim_hours)
     return outcome.to_dict(), outcome.text()
 
 
@@ -60,4 +68,5 @@ def add_parser(sub, common: argparse.ArgumentParser, help: str) -> None:
     p.add_argument("--rrd", metavar="PATH", help="Rerun recording of the sweep (default <out>.rrd)")
     p.add_argument("--no-rrd", action="store_true", help="write no Rerun recording")
     p.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
+    add_max_sim_hours(p)
     p.set_defaults(func=cmd)

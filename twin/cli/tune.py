@@ -6,7 +6,7 @@ import argparse
 import sys
 from typing import Any
 
-from twin.cli.common import floats, names, resumable, seed
+from twin.cli.common import add_max_sim_hours, floats, names, resumable, seed
 from twin.errors import TwinError
 
 
@@ -37,7 +37,7 @@ def cmd(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
                       constraints=args.constraint or (), ranges=_ranges(args.range), start=args.start, seed=args.seed,
                       n_global=args.global_points, max_polish=args.polish, workers=args.workers,
                       friction_comp=args.friction_comp, robust=args.robust, payload_kg=args.payload_kg,
-                      force=args.force, progress=progress)
+                      force=args.force, progress=progress, max_sim_hours=args.max_sim_hours)
     return result.to_dict(), result.text()
 
 
@@ -65,4 +65,5 @@ def add_parser(sub, common: argparse.ArgumentParser, help: str) -> None:
     p.add_argument("--seed", type=seed, default=0, help="seed of the global sample and the encoder noise (0)")
     p.add_argument("--force", action="store_true", help="overwrite the controller file and start the evaluations over")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    add_max_sim_hours(p)
     p.set_defaults(func=cmd)

@@ -26,6 +26,7 @@ from twin.gsa.run import run_study, study_digest
 from twin.gsa.sampling import make_design
 from twin.gsa.study import KPIS, StudyError
 from twin.io import check_output_dir
+from twin.loop.budget import check_sim_time, how_many
 from twin.loop.errors import USER_ERRORS
 from twin.loop.registry import friction_ff_v
 from twin.machine.params import params_to_dict
@@ -53,7 +54,7 @@ def _identity(study) -> dict[str, Any]:
                               "size_mm", "feed_mm_s", "accel_mm_s2", "kpi", "seed", "ff_smooth_rad_s", "param")}
 
 
-def prepare_twin_study(study, params, model=None) -> PreparedStudy:
+def prepare_twin_study(study, params, model=None, *, max_sim_hours: float | None = None) -> PreparedStudy:
     """Check a study against the machine and make what its workers need (before any run).
 
     Parameters
@@ -63,6 +64,8 @@ def prepare_twin_study(study, params, model=None) -> PreparedStudy:
         The base machine.
     model : twin.LinearModel, optional
         The design model (default the paper's eq. 17).
+    max_sim_hours : float, optional
+        The cap on the study's total simulated time, h (:func:`twin.loop.budget.check_sim_time`).
 
     Raises
     ------
@@ -83,8 +86,11 @@ def prepare_twin_study(study, params, model=None) -> PreparedStudy:
             raise StudyError(f"the KPI {k!r} is not defined on a {kind} path; expected some of "
                              f"{', '.join(n for n, (_, _, need) in KPIS.items() if need in (None, kind))}")
     check_ranges(params, study.inputs)
-    build_named_path(params, study.path, study.size_mm, study.feed_mm_s, study.accel_mm_s2)  # travel, program
+    path = build_named_path(params, study.path, study.size_mm, study.feed_mm_s, study.accel_mm_s2)  # travel, program
     design = make_design(study)
+    n_runs = len(design.values) * len(study.cases)
+    check_sim_time(n_runs * path.duration_s, how_many(len(design.values), "sample") + " × "
+                   + how_many(len(study.cases), "case", path.duration_s), max_sim_hours=max_sim_hours)
     seen = set()
     for i, row in enumerate(design.values):
         key = tuple(row)
@@ -164,7 +170,8 @@ def check_executor(workers: int | None, scheduler: str | None) -> None:
 
 
 def sensitivity(machine, study, out: str | Path | None = None, *, model=None, plots: bool = True,
-                rrd: str | Path | bool | None = None, prepared: PreparedStudy | None = None, **kw):
+                rrd: str | Path | bool | None = None, prepared: PreparedStudy | None = None,
+                max_sim_hours: float | None = None, **kw):
     """Run a sensitivity study of the twin; return its :class:`~twin.gsa.result.SensitivityResult`.
 
     result = sensitivity(twin.Machine.from_toml(None), study, "logs/study.parquet", workers=2)
@@ -189,6 +196,8 @@ def sensitivity(machine, study, out: str | Path | None = None, *, model=None, pl
     rrd : path-like or bool, optional
         The recording: the indices beside the traces of a few runs (:func:`representative_runs`);
         True for ``<out stem>.rrd``, None or False for none.
+    max_sim_hours : float, optional
+        The cap on the study's total simulated time, h (:func:`prepare_twin_study`).
     **kw
         ``workers``, ``scheduler``, ``force``, ``progress``, ``notify`` (:func:`twin.sweep.run_points`).
 
@@ -209,7 +218,7 @@ def sensitivity(machine, study, out: str | Path | None = None, *, model=None, pl
         from twin.recording.core import check_recording_enabled
 
         check_recording_enabled()
-    prep = prepared if prepared is not None else prepare_twin_study(study, params, model)
+    prep = prepared if prepared is not None else prepare_twin_study(study, params, model, max_sim_hours=max_sim_hours)
     if out is None:  # the default folder after every check: a refused input must not leave it behind
 
         out = check_output_dir(DEFAULT_OUT.parent, what="log folder") / DEFAULT_OUT.name

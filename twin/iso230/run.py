@@ -22,6 +22,7 @@ from twin.iso230.diagnosis import Diagnosis, diagnose
 from twin.iso230.iso import IsoResult, iso_results
 from twin.iso230.trace import BallbarTrace, trace_from_positions, trace_to_dict
 from twin.loop import registry
+from twin.loop.budget import check_sim_time, how_many
 from twin.loop.results import EdgeResult
 from twin.metrics.progress import follow_check
 from twin.paths.ballbar import (
@@ -161,11 +162,20 @@ def tool_positions(traj) -> np.ndarray:
 
 def build_motions(params, radius_m: float, feeds_m_s: Sequence[float], *, center_xy_m=(0.0, 0.0),
                   accel_m_s2: float = 0.5, overshoot_deg: float = DEFAULT_OVERSHOOT_DEG,
-                  feed_in_m: float = DEFAULT_FEED_IN_MM * 1e-3) -> list[BallbarMotion]:
-    """Every feed's motion, each checked against the machine's travel (before any run)."""
+                  feed_in_m: float = DEFAULT_FEED_IN_MM * 1e-3,
+                  max_sim_hours: float | None = None) -> list[BallbarMotion]:
+    """Every feed's motion, each checked against the machine's travel (before any run), and their total
+    time against the cap on simulated time (:func:`twin.loop.budget.check_sim_time`)."""
 
     if not feeds_m_s:
         raise TwinError("a ballbar test needs at least one feed")
+    arcs = [motion_duration_s(radius_m, f, max(overshoot_deg, 0.0)) for f in feeds_m_s
+            if isinstance(f, (int, float)) and f > 0 and isinstance(radius_m, (int, float)) and radius_m > 0]
+    if arcs:
+        total = sum(arcs)
+        check_sim_time(total, how_many(len(arcs), "feed") + " × 2 directions × "
+                       + (f"{arcs[0] / 2:.3g} s" if len(set(arcs)) == 1 else f"{total / len(arcs) / 2:.3g} s on average"),
+                       max_sim_hours=max_sim_hours)
     for f in feeds_m_s:
         # Checked before sampling: a tiny feed would otherwise fill the memory.
         if isinstance(f, (int, float)) and f > 0 and isinstance(radius_m, (int, float)) and radius_m > 0:
@@ -184,7 +194,7 @@ def ballbar_test(params, *, controller: Any = "pole-placement", radius_m: float 
                  accel_m_s2: float = 0.5, overshoot_deg: float = DEFAULT_OVERSHOOT_DEG,
                  feed_in_m: float = DEFAULT_FEED_IN_MM * 1e-3, friction_comp: bool = False, seed: int = 0,
                  designs=None, n_bins: int | None = None, motions: Sequence[BallbarMotion] | None = None,
-                 ) -> BallbarResult:
+                 max_sim_hours: float | None = None) -> BallbarResult:
     """ISO 230-4 ballbar tests on the twin, one per feed, with the diagnosis.
 
     result = ballbar_test(params, controller="pole-placement", radius_m=0.05, feeds_m_s=(0.01,),
@@ -218,6 +228,9 @@ def ballbar_test(params, *, controller: Any = "pole-placement", radius_m: float 
     motions : sequence of BallbarMotion, optional
         The motions, already built by :func:`build_motions` (then the radius,
         feeds, centre, acceleration, overshoot and feed-in are theirs).
+    max_sim_hours : float, optional
+        The cap on the tests' total simulated time, h (default
+        :data:`twin.loop.budget.DEFAULT_MAX_SIM_HOURS`), checked before any run.
 
     Returns
     -------
@@ -236,7 +249,7 @@ def ballbar_test(params, *, controller: Any = "pole-placement", radius_m: float 
         registry.check_controller(controller)
     if motions is None:
         motions = build_motions(params, radius_m, feeds_m_s, center_xy_m=center_xy_m, accel_m_s2=accel_m_s2,
-                                overshoot_deg=overshoot_deg, feed_in_m=feed_in_m)
+                                overshoot_deg=overshoot_deg, feed_in_m=feed_in_m, max_sim_hours=max_sim_hours)
     radius_m, center_xy_m = motions[0].radius_m, motions[0].center_xy_m
     if isinstance(controller, str):
         chosen = (designs if designs is not None else registry.Design.of(None, params, seed=seed)).controller(controller)

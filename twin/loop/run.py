@@ -12,6 +12,7 @@ from typing import Any
 
 from twin.errors import SimulationError, TwinError, arg
 from twin.io import check_output_path
+from twin.loop.budget import check_sim_time, how_many
 from twin.loop.closedloop import run_closed_loop
 from twin.loop.recording import write_recording
 from twin.loop.registry import (
@@ -124,7 +125,7 @@ def default_run_rrd_name(controller: str, kind: str, size_mm: float) -> str:
 
 def run(machine: Machine, controller: Controller | str, path, *, design: Design | None = None,
         seed: int = 0, friction_comp: bool = False, allow_unstable: bool = False,
-        twin=None) -> RunResult:
+        twin=None, max_sim_hours: float | None = None) -> RunResult:
     """One closed-loop run of ``controller`` on ``machine`` along ``path``.
 
     result = run(machine, design.controller("pole-placement"), circle(radius_mm=10))
@@ -147,6 +148,8 @@ def run(machine: Machine, controller: Controller | str, path, *, design: Design 
         result's ``stability`` and ``warning`` report it).
     twin : twin.machine.sim.Twin, optional
         A twin of the same machine to reuse.
+    max_sim_hours : float, optional
+        The cap on the run's simulated time, h (:func:`twin.loop.budget.check_sim_time`).
 
     Raises
     ------
@@ -160,6 +163,7 @@ def run(machine: Machine, controller: Controller | str, path, *, design: Design 
         controller = (design or Design.of(None, machine.params)).controller(controller)
     params = machine.params
     reference = path.build(params) if isinstance(path, PathSpec) else path
+    check_sim_time(reference.duration_s, how_many(1, "run", reference.duration_s), max_sim_hours=max_sim_hours)
     stability = loop_stability(params, controller)
     if not stability.stable and not allow_unstable:
         raise TwinError(stability.text() + f"; pass {arg('allow_unstable=True', '--allow-unstable')} to run it anyway")

@@ -50,6 +50,7 @@ import numpy as np
 
 from twin.engine.executors import default_workers
 from twin.errors import DataError, TwinError, arg
+from twin.loop.budget import check_sim_time
 from twin.loop.errors import USER_ERRORS
 from twin.loop.results import XY
 from twin.machine.machine import Machine
@@ -349,7 +350,7 @@ def _cases(machine, controller, log, fit_window_s, validate_window_s, validate_l
 def calibrate(machine: Machine, controller, log, free: Sequence[str], *, fit_window_s=None, validate_window_s=None,
               validate_logs: Sequence = (), global_search: bool = True, seed: int = 0, workers: int | None = None,
               max_evaluations: int = 2000, progress: Callable[[str], None] | None = None,
-              target: str = "tracking") -> Calibration:
+              target: str = "tracking", max_sim_hours: float | None = None) -> Calibration:
     """Calibrate the ``free`` parameters of ``machine`` to ``log`` (one or several) run by ``controller`` (module notes).
 
     cal = calibrate(machine, controller, log, free, fit_window_s=None, validate_window_s=None, validate_logs=())
@@ -383,6 +384,9 @@ def calibrate(machine: Machine, controller, log, free: Sequence[str], *, fit_win
         controllers on their references), the twin driven open loop by each
         log's command with its speed against the log's (logs that carry the
         command), or both. Every reported fit is the closed loop's tracking-error fit.
+    max_sim_hours : float, optional
+        The cap on the calibration's simulated time, h, checked before any run
+        against the most runs the search may make (:func:`twin.loop.budget.check_sim_time`).
     """
     t0 = time.perf_counter()
     if not (isinstance(max_evaluations, int) and not isinstance(max_evaluations, bool) and 2 <= max_evaluations <= 100000):
@@ -397,6 +401,7 @@ def calibrate(machine: Machine, controller, log, free: Sequence[str], *, fit_win
                                 f"logged command: expected logs that carry it, or {arg('target')} tracking")
     fps = free_parameters(free, machine.params)
     profile = [fp for fp in fps if profile_point(fp.key)]
+    _check_time(fps, fit_cases, val_cases, global_search, max_evaluations, 2 if profile else 1, max_sim_hours)
     if profile:
         check_profile_coverage(profile, fit_cases)
         if not val_cases and not any(c.validate_rows.any() for c in fit_cases):
@@ -415,6 +420,17 @@ def calibrate(machine: Machine, controller, log, free: Sequence[str], *, fit_win
         without = run(rest) if rest else None
         cal = _judge_profile(cal, without, machine, fit_cases, val_cases, seed, profile)
     return dataclasses.replace(cal, wall_s=time.perf_counter() - t0)
+
+
+def _check_time(fps, fit_cases, val_cases, global_search: bool, max_evaluations: int, times: int,
+                max_sim_hours) -> None:
+    """The most simulated time the search may take: every evaluation runs every fitted log whole."""
+    n = len(fps)
+    each = sum(c.log.duration_s for c in fit_cases)
+    runs = (max(_GLOBAL_POPSIZE * n, 5) * (_GLOBAL_GENERATIONS + 1) if global_search else 0) + max_evaluations + n + 2
+    total = times * (runs * each + sum(c.log.duration_s for c in val_cases))
+    check_sim_time(total, f"at most {runs * times} evaluations × {len(fit_cases)} log{'s' if len(fit_cases) != 1 else ''}"
+                   f" of {each:.3g} s in all", max_sim_hours=max_sim_hours)
 
 
 def _calibrate_once(machine, fit_cases, val_cases, fps, *, seed, workers, global_search, max_evaluations,

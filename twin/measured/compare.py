@@ -347,7 +347,7 @@ def _largest(diff: np.ndarray, t: np.ndarray, ref: np.ndarray, s: np.ndarray, me
 
 def compare(machine, controller, log: MeasuredLog, *, align: bool = False, max_offset_s: float = DEFAULT_MAX_OFFSET_S,
             window_s: tuple[float, float] | None = None, position: str = "feedback", seed: int = 0,
-            allow_unstable: bool = False, twin=None) -> Comparison:
+            allow_unstable: bool = False, twin=None, max_sim_hours: float | None = None) -> Comparison:
     """Run the twin on ``log``'s reference with ``controller`` and compare it with the log (module docstring).
 
     cmp = compare(machine, controller, log, align=False, window_s=None, position="feedback", seed=0)
@@ -370,7 +370,7 @@ def compare(machine, controller, log: MeasuredLog, *, align: bool = False, max_o
         log's start anyway: the state there depends on what came before).
     position : {"feedback", "tool"}
         Which of the twin's positions stands for the measured ones.
-    seed, allow_unstable, twin
+    seed, allow_unstable, twin, max_sim_hours
         As :func:`twin.run`.
     """
     from twin.loop.run import run
@@ -384,7 +384,7 @@ def compare(machine, controller, log: MeasuredLog, *, align: bool = False, max_o
     mask = log.window_mask(window_s)
     reference = log.reference(params)
     result = run(machine, resolve_controller(controller, machine), reference, seed=seed,
-                 allow_unstable=allow_unstable, twin=twin)
+                 allow_unstable=allow_unstable, twin=twin, max_sim_hours=max_sim_hours)
     traj = result.trajectory
     grid_xy = twin_positions(traj, params, position)
     t = log.t_s

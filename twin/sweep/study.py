@@ -23,6 +23,7 @@ from twin.engine.table import table_format
 from twin.errors import TwinError
 from twin.gcode.program import sweep_path_name
 from twin.io import check_output_dir
+from twin.loop.budget import check_sim_time, how_many
 from twin.loop.results import EdgeResult
 from twin.machine.machine import LinearModel
 from twin.recording.core import check_recording_enabled
@@ -35,7 +36,12 @@ from twin.sweep.spec import (
     load_experiment,
     spec_from_mapping,
 )
-from twin.sweep.worker import COLUMN_NAMES, prepare_context, prepare_designs
+from twin.sweep.worker import (
+    COLUMN_NAMES,
+    build_named_path,
+    prepare_context,
+    prepare_designs,
+)
 
 DEFAULT_OUT = Path("logs") / "sweep.parquet"
 """Where a sweep writes when no ``out`` is given (the folder is made after every input check)."""
@@ -137,10 +143,20 @@ class SweepOutcome(EdgeResult):
                          + ([f"{self.failed} points failed (see the error column)"] if self.failed else []))
 
 
+def check_sweep_time(spec: SweepSpec, params, *, max_sim_hours: float | None = None) -> float:
+    """The whole grid's simulated time, s (every point's path, resumed points too), checked against the cap
+    (:func:`twin.loop.budget.check_sim_time`) before any design or run."""
+    each = [build_named_path(params, kind, size, spec.feed_mm_s, spec.accel_mm_s2).duration_s
+            for kind in spec.path for size in spec.size_mm]
+    total = sum(each) * (spec.n_points // len(each))
+    return check_sim_time(total, how_many(spec.n_points, "point", total / spec.n_points)
+                          + (" on average" if len(set(each)) > 1 else ""), max_sim_hours=max_sim_hours)
+
+
 def friction_sweep(spec: SweepSpec, params, out: str | Path | None = None, *, model=None, plots: bool = True,
                    rrd: str | Path | bool | None = True, workers: int | None = None, scheduler: str | None = None,
                    force: bool = False, progress: Progress | None = None,
-                   notify: Callable[[str], None] | None = None) -> SweepOutcome:
+                   notify: Callable[[str], None] | None = None, max_sim_hours: float | None = None) -> SweepOutcome:
     """Run a friction sweep on a machine, with its plots and recording: what ``twin sweep`` does.
 
     outcome = friction_sweep(spec, params, "logs/friction.parquet", workers=2)
@@ -162,6 +178,8 @@ def friction_sweep(spec: SweepSpec, params, out: str | Path | None = None, *, mo
         The recording: True for ``<out stem>.rrd``, a path, or False/None for none.
     workers, scheduler, force, progress, notify
         As for :func:`~twin.engine.run.run_points`.
+    max_sim_hours : float, optional
+        The cap on the whole grid's simulated time, h (:func:`check_sweep_time`).
 
     Returns
     -------
@@ -185,6 +203,7 @@ def friction_sweep(spec: SweepSpec, params, out: str | Path | None = None, *, mo
         if out is not None or target.parent.is_dir():  # the files there, before the designs are made
             outputs = sweep_outputs(spec, target, plots=plots, rrd=rrd_path)
             check_files(target, {o.path: o.what for o in outputs}, force=force)
+        check_sweep_time(spec, params, max_sim_hours=max_sim_hours)
         if model is None:
             model = LinearModel.paper()
         designs = prepare_designs(params, spec.controller, model.A, model.B, model.C, model_source=model.source,

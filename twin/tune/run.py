@@ -25,6 +25,7 @@ import tomli_w
 from controllers.contouring.files import law_to_table
 from twin.engine.executors import default_workers
 from twin.io import check_output_path, write_text_atomic
+from twin.loop.budget import check_sim_time, how_many
 from twin.loop.registry import Design, friction_ff_v
 from twin.machine.machine import LinearModel
 from twin.machine.params import params_to_dict
@@ -99,8 +100,11 @@ def tune(machine_path, *, family: str, keys: str | Sequence[str], task: str, out
          constraints: Sequence[str] = (), ranges: dict | None = None, start: str | None = None, seed: int = 0,
          n_global: int = 16, max_polish: int = 40, workers: int | None = None, friction_comp: bool = False,
          robust: str | None = None, payload_kg: Sequence[float] | None = None, force: bool = False,
-         progress: Callable[[str], None] | None = None) -> TuneResult:
+         progress: Callable[[str], None] | None = None, max_sim_hours: float | None = None) -> TuneResult:
     """Tune ``keys`` of ``family`` on ``task`` (module notes); returns a :class:`TuneResult`, the file written.
+
+    ``max_sim_hours`` caps the evaluations' total simulated time, h (every
+    candidate the search may score, :func:`twin.loop.budget.check_sim_time`).
 
     Raises
     ------
@@ -119,8 +123,12 @@ def tune(machine_path, *, family: str, keys: str | Sequence[str], task: str, out
     params = machines[0].params
     law = _start_law(family, params, start)
     tk, tsk, cons = parse_keys(keys, law, ranges), parse_task(task), constraints_with_defaults(constraints)
-    for v in machines:
-        task_run(tsk, v.params)  # the task on every machine: its travel, its file, before any run
+    runs_s = [task_run(tsk, v.params).reference.duration_s for v in machines]  # its travel, its file, before any run
+    scored = runs_s if robust == "worst" else runs_s[:1]
+    n_candidates = 1 + n_global + max_polish  # the start, the global sample, the polish
+    check_sim_time(n_candidates * sum(scored) + (sum(runs_s) if robust else 0.0),
+                   how_many(n_candidates, "candidate") + " × " + how_many(len(scored), "machine", max(scored))
+                   + (f" + a check on {len(runs_s)} machines" if robust else ""), max_sim_hours=max_sim_hours)
     out = check_output_path(out, force=force, what="controller file")
     if out.suffix.lower() != ".toml":
         raise TuneError(f"--out must be a .toml controller file; got {str(out)!r}")
