@@ -276,7 +276,7 @@ def test_another_sweep_in_the_file_is_refused_unless_forced(tmp_path, designs):
     first = sw.read_table(out)
     other = sw.spec_from_mapping({**SMALL, "friction": {"coulomb_n": [0, 10, 20]}})
     with pytest.raises(TwinError, match=r"holds a different sweep \(sweep [0-9a-f]{16}, 2 finished rows in "
-                                        r"'.*s\.parquet\.sqlite'; another grid, machine or design model\); "
+                                        r"'.*s\.parquet\.sqlite'; another grid, machine, design model, input file or twin version\); "
                                         r"choose another out=PATH or pass force=True to replace it \(its rows are then "
                                         r"kept aside\)"):
         sw.run_sweep(other, _ctx(other, designs), out, workers=0)

@@ -19,8 +19,7 @@ import importlib
 from typing import Any
 
 from controllers.states import AXES, INPUTS, OUTPUTS, STATES
-
-__version__ = "0.1.0"
+from twin.io import TWIN_VERSION as __version__  # noqa: F401 (written once, in twin/io.py)
 
 # Public name -> the module it lives in (loaded on first access, PEP 562).
 _API = {

@@ -42,6 +42,9 @@ import numpy as np
 
 from twin.errors import TwinError, arg
 
+TWIN_VERSION = "0.1.0"
+"""The twin's version (``twin.__version__``, pyproject's): on the lowest floor so every study's id can carry it."""
+
 
 class OutputError(TwinError):
     """An output path cannot be written."""

@@ -223,7 +223,7 @@ class SweepStore:
     def _refuse_other(self, where: Path, other_id: str | None, n_rows: int) -> TwinError:
         which = f"sweep {other_id}" if other_id else "another sweep"
         return TwinError(f"{shown(self.out)} holds a different sweep ({which}, {n_rows} finished row"
-                         f"{'s' if n_rows != 1 else ''} in {shown(where)}; another grid, machine or design model); "
+                         f"{'s' if n_rows != 1 else ''} in {shown(where)}; another grid, machine, design model, input file or twin version); "
                          f"choose another {arg('out=PATH', '--out')} or pass {arg('force=True', '--force')} to replace it (its rows are then kept aside)")
 
     def _keep_aside(self, sweep_id: str, spec: Mapping[str, Any], columns, rows: Sequence[Mapping[str, Any]],

@@ -291,6 +291,11 @@ def is_sweep_program(name: str) -> bool:
     return isinstance(name, str) and name.startswith(SWEEP_PREFIX)
 
 
+def sweep_program_files(names) -> list[tuple[str, str]]:
+    """The part programs among a study's path names, as ``("program", file)`` pairs (for its id, by content)."""
+    return [("program", n[len(SWEEP_PREFIX):].partition(":")[2]) for n in names if is_sweep_program(n)]
+
+
 def sweep_program_path(name: str, params, accel_mm_s2: float):
     """The planned reference of a sweep's program path (read, planned at ``accel_mm_s2``, travel checked)."""
     rest = name[len(SWEEP_PREFIX):]

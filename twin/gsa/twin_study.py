@@ -13,6 +13,8 @@ from typing import Any
 import numpy as np
 
 from twin.engine.executors import check_executor as check
+from twin.engine.ids import study_id
+from twin.gcode.program import sweep_program_files
 from twin.gsa.parameters import DUMMY, check_name, check_ranges, machine_for
 from twin.gsa.points import (
     FORMAT_VERSION,
@@ -22,14 +24,13 @@ from twin.gsa.points import (
     study_path,
     study_points,
 )
-from twin.gsa.run import run_study, study_digest
+from twin.gsa.run import run_study
 from twin.gsa.sampling import make_design
 from twin.gsa.study import KPIS, StudyError
 from twin.io import check_output_dir
 from twin.loop.budget import check_sim_time, how_many
 from twin.loop.errors import USER_ERRORS
 from twin.loop.registry import friction_ff_v
-from twin.machine.params import params_to_dict
 from twin.sweep.worker import build_named_path
 
 DEFAULT_OUT = Path("logs") / "sensitivity.parquet"
@@ -109,12 +110,12 @@ def prepare_twin_study(study, params, model=None, *, max_sim_hours: float | None
     designs = sw.prepare_designs(params, study.controller, A, B, C, model_source=source, seed=study.seed)
     columns = columns_for(study.names, study.kpi)
     ds = designs.designs
-    sweep_id = study_digest({
+    sweep_id = study_id({
         "version": FORMAT_VERSION, "kind": "twin-sensitivity", "study": _identity(study),
-        "params": params_to_dict(params), "columns": [list(c) for c in columns],
+        "columns": [list(c) for c in columns],
         "model": {"source": designs.model_source, **{k: np.asarray(getattr(ds, k), float).tolist()
                                                      for k in ("A", "B", "C")}},
-    })
+    }, params=params, files=sweep_program_files([study.path]))
     ctx = TwinStudyContext(sweep_id=sweep_id, params=params, designs=designs, names=study.names, kpis=study.kpi,
                            path=study.path, size_mm=study.size_mm, feed_mm_s=study.feed_mm_s,
                            accel_mm_s2=study.accel_mm_s2, ff_smooth_rad_s=study.ff_smooth_rad_s, seed=study.seed,

@@ -27,18 +27,18 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from controllers.states import AXES
+from twin.engine.ids import study_id
 from twin.engine.run import describe_error
 from twin.engine.table import BOOL as _B
 from twin.engine.table import FLOAT as _F
 from twin.engine.table import INT as _I
 from twin.engine.table import STRING as _S
-from twin.gcode.program import is_sweep_program, sweep_program_path
+from twin.gcode.program import is_sweep_program, sweep_program_files, sweep_program_path
 from twin.loop.registry import Design, friction_ff_v
 from twin.machine.machine import LinearModel
-from twin.machine.params import params_to_dict
 from twin.metrics import path_metrics
 from twin.paths.spec import build_path
-from twin.sweep.spec import FRICTION_KEYS, SweepPoint, SweepSpec, _digest
+from twin.sweep.spec import FRICTION_KEYS, SweepPoint, SweepSpec
 
 FORMAT_VERSION = 2
 """Version of a row's layout, part of every sweep id (not the store's schema version)."""
@@ -273,10 +273,11 @@ def _model_digest(designs) -> dict[str, Any]:
 
 
 def sweep_id_for(spec: SweepSpec, params, designs) -> str:
-    """16 hex digits identifying a sweep: its grid, the base machine, the design model and the table's columns."""
+    """16 hex digits identifying a sweep: its grid, the base machine, the design model, the table's columns, the
+    content of its part programs and the twin's version (:func:`twin.engine.ids.study_id`)."""
 
-    return _digest({"version": FORMAT_VERSION, "columns": COLUMN_NAMES, "spec": spec.to_dict(),
-                    "params": params_to_dict(params), "model": _model_digest(designs)})
+    return study_id({"version": FORMAT_VERSION, "columns": COLUMN_NAMES, "spec": spec.to_dict(),
+                     "model": _model_digest(designs)}, params=params, files=sweep_program_files(spec.path))
 
 
 def prepare_designs(params, controllers: Sequence[str], A=None, B=None, C=None, *, model_source: str = "paper",

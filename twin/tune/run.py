@@ -14,8 +14,6 @@ search scores the worst of them.
 
 from __future__ import annotations
 
-import hashlib
-import json
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -24,6 +22,7 @@ import tomli_w
 
 from controllers.contouring.files import law_to_table
 from twin.engine.executors import default_workers
+from twin.engine.ids import study_id
 from twin.io import check_output_path, write_text_atomic
 from twin.loop.budget import check_sim_time, how_many
 from twin.loop.registry import Design, friction_ff_v
@@ -68,13 +67,16 @@ def _start_law(family: str, params, start):
     return Design.of(model, params).controller(family).law
 
 
-def _tune_id(family, law, keys, task, constraints, machines, friction_comp, seed, n_global, robust) -> str:
+def _tune_id(family, law, keys, task, constraints, machines, friction_comp, seed, n_global, robust, start) -> str:
+    """The tuning's id (:func:`twin.engine.ids.study_id`): its settings, every machine, the task's file (a part
+    program or a log) and the start's controller file, by content."""
     spec = {"version": FORMAT_VERSION, "family": family, "start": law.to_dict(),
             "keys": [(k.key, k.lo, k.hi, k.log) for k in keys], "task": task.__dict__,
-            "constraints": [c.text() for c in constraints], "machines": [(v.name, params_to_dict(v.params))
-                                                                         for v in machines],
+            "constraints": [c.text() for c in constraints],
+            "machines": [(v.name, params_to_dict(v.params)) for v in machines],
             "friction_comp": friction_comp, "seed": seed, "n_global": n_global, "robust": robust}
-    return hashlib.sha256(json.dumps(spec, sort_keys=True, default=str).encode()).hexdigest()[:16]
+    files = ([(task.kind, task.file)] if task.file else []) + ([("controller file", start)] if start else [])
+    return study_id(spec, params=machines[0].params, files=files)
 
 
 def _report(ctx: TuneContext, rows, values, variant: int, machine: str) -> CandidateReport:
@@ -133,7 +135,7 @@ def tune(machine_path, *, family: str, keys: str | Sequence[str], task: str, out
     if out.suffix.lower() != ".toml":
         raise TuneError(f"--out must be a .toml controller file; got {str(out)!r}")
     table = out.with_name(out.stem + ".evaluations.csv")
-    tid = _tune_id(family, law, tk, tsk, cons, machines, friction_comp, seed, n_global, robust)
+    tid = _tune_id(family, law, tk, tsk, cons, machines, friction_comp, seed, n_global, robust, start)
     ctx = TuneContext(sweep_id=tid, start=law, keys=tk, task=tsk, constraints=cons, variants=tuple(machines),
                       friction_comp=friction_comp, seed=seed)
     objective_set = range(len(machines)) if robust == "worst" else (0,)
