@@ -169,13 +169,6 @@ def build_motions(params, radius_m: float, feeds_m_s: Sequence[float], *, center
 
     if not feeds_m_s:
         raise TwinError("a ballbar test needs at least one feed")
-    arcs = [motion_duration_s(radius_m, f, max(overshoot_deg, 0.0)) for f in feeds_m_s
-            if isinstance(f, (int, float)) and f > 0 and isinstance(radius_m, (int, float)) and radius_m > 0]
-    if arcs:
-        total = sum(arcs)
-        check_sim_time(total, how_many(len(arcs), "feed") + " × 2 directions × "
-                       + (f"{arcs[0] / 2:.3g} s" if len(set(arcs)) == 1 else f"{total / len(arcs) / 2:.3g} s on average"),
-                       max_sim_hours=max_sim_hours)
     for f in feeds_m_s:
         # Checked before sampling: a tiny feed would otherwise fill the memory.
         if isinstance(f, (int, float)) and f > 0 and isinstance(radius_m, (int, float)) and radius_m > 0:
@@ -183,6 +176,13 @@ def build_motions(params, radius_m: float, feeds_m_s: Sequence[float], *, center
             if dur > MAX_PATH_S:
                 raise TwinError(f"a ballbar test of {radius_m * 1e3:g} mm radius at {f * 1e3:g} mm/s takes "
                                 f"{dur:.4g} s; expected at most {MAX_PATH_S:g} s of motion (raise the feed)")
+    arcs = [motion_duration_s(radius_m, f, max(overshoot_deg, 0.0)) for f in feeds_m_s
+            if isinstance(f, (int, float)) and f > 0 and isinstance(radius_m, (int, float)) and radius_m > 0]
+    if arcs:
+        total = sum(arcs)
+        check_sim_time(total, how_many(len(arcs), "feed") + " × 2 directions × "
+                       + (f"{arcs[0] / 2:.3g} s" if len(set(arcs)) == 1 else f"{total / len(arcs) / 2:.3g} s on average"),
+                       max_sim_hours=max_sim_hours)
     travel = ((params.x.travel_min_m, params.x.travel_max_m), (params.y.travel_min_m, params.y.travel_max_m))
     return [ballbar_motion(radius_m, f, accel_m_s2, center_xy_m, params.sim.servo_period_s,
                            overshoot_deg=overshoot_deg, feed_in_m=feed_in_m, travel_m=travel)

@@ -401,13 +401,13 @@ def calibrate(machine: Machine, controller, log, free: Sequence[str], *, fit_win
                                 f"logged command: expected logs that carry it, or {arg('target')} tracking")
     fps = free_parameters(free, machine.params)
     profile = [fp for fp in fps if profile_point(fp.key)]
-    _check_time(fps, fit_cases, val_cases, global_search, max_evaluations, 2 if profile else 1, max_sim_hours)
     if profile:
         check_profile_coverage(profile, fit_cases)
         if not val_cases and not any(c.validate_rows.any() for c in fit_cases):
             raise TwinError(f"{arg('free')} names friction-profile points, which are kept only where they improve a fit "
                             f"on data the calibration did not see; give {arg('validate_window_s', '--validate-window')}"
                             f" or {arg('validate_logs', '--validate-log')}")
+    _check_time(fps, fit_cases, val_cases, global_search, max_evaluations, 2 if profile else 1, max_sim_hours)
     run = functools.partial(_calibrate_once, machine, fit_cases, val_cases, seed=seed, workers=workers,
                             global_search=global_search, max_evaluations=max_evaluations, progress=progress,
                             target=target)
