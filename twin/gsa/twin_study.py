@@ -14,6 +14,8 @@ import numpy as np
 
 from twin.engine.checks import check_paths
 from twin.engine.executors import check_executor as check
+from twin.engine.ids import study_id
+from twin.gcode.program import sweep_program_files
 from twin.gsa.parameters import DUMMY, check_name, check_ranges, machine_for
 from twin.gsa.points import (
     FORMAT_VERSION,
@@ -23,13 +25,13 @@ from twin.gsa.points import (
     study_path,
     study_points,
 )
-from twin.gsa.run import planned_outputs, run_study, study_digest
+from twin.gsa.run import planned_outputs, run_study
 from twin.gsa.sampling import make_design
 from twin.gsa.study import KPIS, StudyError
 from twin.io import check_output_dir
+from twin.loop.budget import check_sim_time, how_many
 from twin.loop.errors import USER_ERRORS
 from twin.loop.registry import friction_ff_v
-from twin.machine.params import params_to_dict
 from twin.sweep.worker import build_named_path
 
 DEFAULT_OUT = Path("logs") / "sensitivity.parquet"
@@ -54,7 +56,7 @@ def _identity(study) -> dict[str, Any]:
                               "size_mm", "feed_mm_s", "accel_mm_s2", "kpi", "seed", "ff_smooth_rad_s", "param")}
 
 
-def prepare_twin_study(study, params, model=None) -> PreparedStudy:
+def prepare_twin_study(study, params, model=None, *, max_sim_hours: float | None = None) -> PreparedStudy:
     """Check a study against the machine and make what its workers need (before any run).
 
     Parameters
@@ -64,6 +66,8 @@ def prepare_twin_study(study, params, model=None) -> PreparedStudy:
         The base machine.
     model : twin.LinearModel, optional
         The design model (default the paper's eq. 17).
+    max_sim_hours : float, optional
+        The cap on the study's total simulated time, h (:func:`twin.loop.budget.check_sim_time`).
 
     Raises
     ------
@@ -84,8 +88,11 @@ def prepare_twin_study(study, params, model=None) -> PreparedStudy:
             raise StudyError(f"the KPI {k!r} is not defined on a {kind} path; expected some of "
                              f"{', '.join(n for n, (_, _, need) in KPIS.items() if need in (None, kind))}")
     check_ranges(params, study.inputs)
-    build_named_path(params, study.path, study.size_mm, study.feed_mm_s, study.accel_mm_s2)  # travel, program
+    path = build_named_path(params, study.path, study.size_mm, study.feed_mm_s, study.accel_mm_s2)  # travel, program
     design = make_design(study)
+    n_runs = len(design.values) * len(study.cases)
+    check_sim_time(n_runs * path.duration_s, how_many(len(design.values), "sample") + " × "
+                   + how_many(len(study.cases), "case", path.duration_s), max_sim_hours=max_sim_hours)
     seen = set()
     for i, row in enumerate(design.values):
         key = tuple(row)
@@ -104,12 +111,12 @@ def prepare_twin_study(study, params, model=None) -> PreparedStudy:
     designs = sw.prepare_designs(params, study.controller, A, B, C, model_source=source, seed=study.seed)
     columns = columns_for(study.names, study.kpi)
     ds = designs.designs
-    sweep_id = study_digest({
+    sweep_id = study_id({
         "version": FORMAT_VERSION, "kind": "twin-sensitivity", "study": _identity(study),
-        "params": params_to_dict(params), "columns": [list(c) for c in columns],
+        "columns": [list(c) for c in columns],
         "model": {"source": designs.model_source, **{k: np.asarray(getattr(ds, k), float).tolist()
                                                      for k in ("A", "B", "C")}},
-    })
+    }, params=params, files=sweep_program_files([study.path]))
     ctx = TwinStudyContext(sweep_id=sweep_id, params=params, designs=designs, names=study.names, kpis=study.kpi,
                            path=study.path, size_mm=study.size_mm, feed_mm_s=study.feed_mm_s,
                            accel_mm_s2=study.accel_mm_s2, ff_smooth_rad_s=study.ff_smooth_rad_s, seed=study.seed,
@@ -165,7 +172,8 @@ def check_executor(workers: int | None, scheduler: str | None) -> None:
 
 
 def sensitivity(machine, study, out: str | Path | None = None, *, model=None, plots: bool = True,
-                rrd: str | Path | bool | None = None, prepared: PreparedStudy | None = None, **kw):
+                rrd: str | Path | bool | None = None, prepared: PreparedStudy | None = None,
+                max_sim_hours: float | None = None, **kw):
     """Run a sensitivity study of the twin; return its :class:`~twin.gsa.result.SensitivityResult`.
 
     result = sensitivity(twin.Machine.from_toml(None), study, "logs/study.parquet", workers=2)
@@ -190,6 +198,8 @@ def sensitivity(machine, study, out: str | Path | None = None, *, model=None, pl
     rrd : path-like or bool, optional
         The recording: the indices beside the traces of a few runs (:func:`representative_runs`);
         True for ``<out stem>.rrd``, None or False for none.
+    max_sim_hours : float, optional
+        The cap on the study's total simulated time, h (:func:`prepare_twin_study`).
     **kw
         ``workers``, ``scheduler``, ``force``, ``progress``, ``notify`` (:func:`twin.sweep.run_points`).
 
@@ -215,7 +225,7 @@ def sensitivity(machine, study, out: str | Path | None = None, *, model=None, pl
     check_paths(target, planned_outputs(study, target, plots=plots, rrd=target.with_suffix(".rrd") if rrd is True
                                         else (None if rrd in (None, False) else rrd)),
                 folders=out is not None or target.parent.is_dir())
-    prep = prepared if prepared is not None else prepare_twin_study(study, params, model)
+    prep = prepared if prepared is not None else prepare_twin_study(study, params, model, max_sim_hours=max_sim_hours)
     if out is None:  # the default folder after every check: a refused input must not leave it behind
 
         out = check_output_dir(DEFAULT_OUT.parent, what="log folder") / DEFAULT_OUT.name

@@ -14,8 +14,6 @@ search scores the worst of them.
 
 from __future__ import annotations
 
-import hashlib
-import json
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -25,8 +23,10 @@ import tomli_w
 from controllers.contouring.files import law_to_table
 from twin.engine.checks import store_files
 from twin.engine.executors import default_workers
+from twin.engine.ids import study_id
 from twin.errors import arg
 from twin.io import Planned, check_distinct, check_output_path, write_text_atomic
+from twin.loop.budget import check_sim_time, how_many
 from twin.loop.registry import Design, friction_ff_v
 from twin.machine.machine import LinearModel
 from twin.machine.params import params_to_dict
@@ -69,13 +69,16 @@ def _start_law(family: str, params, start):
     return Design.of(model, params).controller(family).law
 
 
-def _tune_id(family, law, keys, task, constraints, machines, friction_comp, seed, n_global, robust) -> str:
+def _tune_id(family, law, keys, task, constraints, machines, friction_comp, seed, n_global, robust, start) -> str:
+    """The tuning's id (:func:`twin.engine.ids.study_id`): its settings, every machine, the task's file (a part
+    program or a log) and the start's controller file, by content."""
     spec = {"version": FORMAT_VERSION, "family": family, "start": law.to_dict(),
             "keys": [(k.key, k.lo, k.hi, k.log) for k in keys], "task": task.__dict__,
-            "constraints": [c.text() for c in constraints], "machines": [(v.name, params_to_dict(v.params))
-                                                                         for v in machines],
+            "constraints": [c.text() for c in constraints],
+            "machines": [(v.name, params_to_dict(v.params)) for v in machines],
             "friction_comp": friction_comp, "seed": seed, "n_global": n_global, "robust": robust}
-    return hashlib.sha256(json.dumps(spec, sort_keys=True, default=str).encode()).hexdigest()[:16]
+    files = ([(task.kind, task.file)] if task.file else []) + ([("controller file", start)] if start else [])
+    return study_id(spec, params=machines[0].params, files=files)
 
 
 def _report(ctx: TuneContext, rows, values, variant: int, machine: str) -> CandidateReport:
@@ -101,8 +104,11 @@ def tune(machine_path, *, family: str, keys: str | Sequence[str], task: str, out
          constraints: Sequence[str] = (), ranges: dict | None = None, start: str | None = None, seed: int = 0,
          n_global: int = 16, max_polish: int = 40, workers: int | None = None, friction_comp: bool = False,
          robust: str | None = None, payload_kg: Sequence[float] | None = None, force: bool = False,
-         progress: Callable[[str], None] | None = None) -> TuneResult:
+         progress: Callable[[str], None] | None = None, max_sim_hours: float | None = None) -> TuneResult:
     """Tune ``keys`` of ``family`` on ``task`` (module notes); returns a :class:`TuneResult`, the file written.
+
+    ``max_sim_hours`` caps the evaluations' total simulated time, h (every
+    candidate the search may score, :func:`twin.loop.budget.check_sim_time`).
 
     Raises
     ------
@@ -121,15 +127,19 @@ def tune(machine_path, *, family: str, keys: str | Sequence[str], task: str, out
     params = machines[0].params
     law = _start_law(family, params, start)
     tk, tsk, cons = parse_keys(keys, law, ranges), parse_task(task), constraints_with_defaults(constraints)
-    for v in machines:
-        task_run(tsk, v.params)  # the task on every machine: its travel, its file, before any run
+    runs_s = [task_run(tsk, v.params).reference.duration_s for v in machines]  # its travel, its file, before any run
+    scored = runs_s if robust == "worst" else runs_s[:1]
+    n_candidates = 1 + n_global + max_polish  # the start, the global sample, the polish
+    check_sim_time(n_candidates * sum(scored) + (sum(runs_s) if robust else 0.0),
+                   how_many(n_candidates, "candidate") + " × " + how_many(len(scored), "machine", max(scored))
+                   + (f" + a check on {len(runs_s)} machines" if robust else ""), max_sim_hours=max_sim_hours)
     out = check_output_path(out, force=force, what="controller file")
     if out.suffix.lower() != ".toml":
         raise TuneError(f"--out must be a .toml controller file; got {str(out)!r}")
     table = out.with_name(out.stem + ".evaluations.csv")
     check_distinct([Planned(out, "controller file", arg("out"), given=True),
                     Planned(table, "evaluations table", arg("out")), *store_files(table, by=arg("out"))])
-    tid = _tune_id(family, law, tk, tsk, cons, machines, friction_comp, seed, n_global, robust)
+    tid = _tune_id(family, law, tk, tsk, cons, machines, friction_comp, seed, n_global, robust, start)
     ctx = TuneContext(sweep_id=tid, start=law, keys=tk, task=tsk, constraints=cons, variants=tuple(machines),
                       friction_comp=friction_comp, seed=seed)
     objective_set = range(len(machines)) if robust == "worst" else (0,)
