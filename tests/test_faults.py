@@ -131,21 +131,37 @@ def test_every_fatal_mujoco_warning_stops_the_run_in_its_tick(designs, kind):
 
 # An unstable servo drive: a PI velocity loop of 1e9 A/rad with no current limit to stop it (1e9 A).
 UNSTABLE_DRIVE = {"velocity_integral_gain_a_per_rad": 1e9, "peak_current_a": 1e9}
+# Bristles whose damping (sigma_1 = 1e12 N s/m, applied explicitly once per physics step) no step resolves.
+DIVERGING_BRISTLES = {"friction_model": "lugre", "presliding_stiffness_n_m": 1e5, "presliding_damping_n_s_m": 1e12}
+
+
+def _toml(values: dict, axes: str = "xy") -> str:
+    return "".join(f"[{ax}]\n" + "".join(f"{k} = {v!r}\n".replace("'", '"') for k, v in values.items()) for ax in axes)
+
+
+def test_a_drive_loop_no_step_resolves_is_refused_before_any_run_naming_its_mode(run_cli, tmp_path):
+    f = tmp_path / "unstable_drive.toml"
+    f.write_text(_toml(UNSTABLE_DRIVE))
+    before = sorted(tmp_path.iterdir())
+    line = _one_error_line(*run_cli("run", "--params", f, "--size-mm", "2", "--rrd", tmp_path / "run.rrd"))
+    assert re.search(r"velocity loop's integral at \d+ Hz needs a physics step of at most \S+ s", line), line
+    assert sorted(tmp_path.iterdir()) == before
 
 
 def test_a_machine_that_diverges_in_mujoco_is_one_line_with_time_and_state_and_no_file(run_cli, tmp_path):
-    # The drives' own loops diverge as soon as the controller's first small commands reach them.
-    f = tmp_path / "unstable_drive.toml"
-    f.write_text("".join(f"[{ax}]\n" + "".join(f"{k} = {v!r}\n" for k, v in UNSTABLE_DRIVE.items()) for ax in "xy"))
+    # The bristles' explicit damping diverges as soon as the axis moves.
+    f = tmp_path / "diverging_bristles.toml"
+    f.write_text(_toml(DIVERGING_BRISTLES, "x"))
     rrd = tmp_path / "run.rrd"
     before = sorted(tmp_path.iterdir())
     line = _one_error_line(*run_cli("run", "--params", f, "--size-mm", "2", "--rrd", rrd))
     m = re.search(r"the simulation diverged between t = (\S+) s and (\S+) s \(MuJoCo warning mjWARN_BADQACC\)", line)
     assert m, line
     t0, t1 = float(m.group(1)), float(m.group(2))
-    assert t1 == pytest.approx(t0 + 1e-3) and t0 > 0.0
-    assert re.search(rf"last good state at t = {m.group(1)} s: " + STATE + r", command = \(", line), line
-    assert "unstable" not in line  # the design is stable on the twin's first-order model: the drive diverged
+    assert 0.0 < t1 - t0 <= 1e-3 + 1e-12 and t0 > 0.0  # within one servo tick (the bristles step per physics step)
+    k = re.search(rf"last good state at t = (\S+) s: " + STATE + r", command = \(", line)
+    assert k and float(k.group(1)) <= t0 < float(k.group(1)) + 1e-3, line  # the tick it diverged in
+    assert "unstable" not in line  # the design is stable on the twin's first-order model: the physics diverged
     assert sorted(tmp_path.iterdir()) == before
 
 
@@ -271,12 +287,14 @@ def test_a_command_saturated_for_most_of_the_run_is_flagged(run_cli, tmp_path):
 @dataclass(frozen=True, kw_only=True)
 class JammingParams(GantryParams):
     """A machine whose points with an absurd guide viscosity (x.viscous_n_s_m > 1e3) also carry the
-    unstable drive above, so that they diverge for real in MuJoCo (a jammed carriage alone does not:
-    the screw's spring and the current limit keep it bounded)."""
+    diverging bristles above, so that they diverge for real in MuJoCo as the axis moves (a stiff guide alone
+    does not: the screw's spring and the current limit keep it bounded)."""
 
     def __post_init__(self):
         if self.x.viscous_n_s_m > 1e3:
-            object.__setattr__(self, "x", dataclasses.replace(self.x, **UNSTABLE_DRIVE))
+            # (the bristles carry the Coulomb force: at least 1 N of it, so that they move at all)
+            object.__setattr__(self, "x", dataclasses.replace(self.x, **DIVERGING_BRISTLES,
+                                                              coulomb_n=max(self.x.coulomb_n, 1.0)))
         super().__post_init__()
 
 
@@ -299,10 +317,10 @@ class CrashingParams(JammingParams):
         os._exit(3)
 
 
-# Four points: one diverges for real in its worker (viscous 1e15 N s/m, JammingParams), one pair has the crashing
+# Four points: one diverges for real in its worker (viscous 5e3 N s/m, JammingParams), one pair has the crashing
 # Coulomb value.
 GRID = {"controller": ["servo-designed"], "size_mm": [2.0],
-        "friction": {"coulomb_n": [0.0, 7.0], "viscous_n_s_m": [20.0, 1e15]}}
+        "friction": {"coulomb_n": [0.0, 7.0], "viscous_n_s_m": [20.0, 5e3]}}
 
 
 def _strip(rows):
