@@ -579,12 +579,81 @@ def parse_json(text: str, *, what: str, expected: str, error: type[TwinError] = 
         raise error(f"{what} nests arrays or objects too deeply to read; expected {expected}") from None
 
 
+# ------------------------------------------------------------------ numbers and lists in text
+
+# The one grammar of a number written in text (CSV fields, G-code words, flags, configuration files): ASCII
+# digits with an optional sign, point and exponent. Python's float() and int() also take "1_000", full-width or
+# Arabic-Indic digits, "0x10" (int(x, 0)), inner spaces' neighbours and "infinity"; none of those is a number here.
+DECIMAL = r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)"
+"""A decimal without exponent (what G-code words take)."""
+NUMERAL = DECIMAL + r"(?:[eE][+-]?[0-9]+)?"
+"""A decimal with an optional exponent."""
+NOT_FINITE = r"[+-]?(?:nan|inf|infinity)"
+"""The words for NaN and infinity (case-insensitive): read only to be refused in their own sentence."""
+_WHOLE_TEXT = re.compile(r"[+-]?[0-9]+")
+_NUMBER_TEXT = re.compile(NUMERAL)
+_NOT_FINITE_TEXT = re.compile(NOT_FINITE, re.IGNORECASE)
+MAX_DIGITS = 40
+"""Longest run of digits a whole number may have (2**63 has 19; a 400-digit integer is a mistake)."""
+
+
+def parse_number(text: Any, *, where: str, error: type[TwinError] = TwinError, whole: bool = False) -> float | int:
+    """A finite number from text written in the one grammar (:data:`NUMERAL`), or one ``error`` naming ``where``.
+
+    v = parse_number(" -1.5e-3 ", where="--feed-mm-s")       # -0.0015
+    n = parse_number("12", where="--lookahead", whole=True)  # 12 (an int)
+
+    Leading and trailing blanks are allowed; ``1_000``, ``１２``, ``0x10``,
+    ``1e5_0``, ``1 2``, ``true`` are refused; ``nan`` and ``inf`` (or a
+    numeral beyond the float range, ``1e999``) are refused as not finite.
+    With ``whole`` only digits and a sign are a number (no point, no exponent).
+    """
+    s = text.strip(" \t\r\n") if isinstance(text, str) else None
+    lead = f"{where}: " if where else ""
+    if whole:
+        if s is None or not _WHOLE_TEXT.fullmatch(s):
+            raise error(f"{lead}{brief(text)} is not a whole number; expected ASCII digits such as 12")
+        if len(s.lstrip("+-")) > MAX_DIGITS:
+            raise error(f"{lead}a whole number of {len(s.lstrip('+-'))} digits; expected at most {MAX_DIGITS}")
+        return int(s)
+    if s is not None and _NUMBER_TEXT.fullmatch(s):
+        v = float(s)
+        if math.isfinite(v):
+            return v
+        raise error(f"{lead}{brief(text)} is beyond the range of a float (about 1.8e308); expected a finite number")
+    if s is not None and _NOT_FINITE_TEXT.fullmatch(s):
+        raise error(f"{lead}{brief(s)} is not finite; expected a finite number")
+    raise error(f"{lead}{brief(text)} is not a number; expected ASCII decimal digits such as 12, -0.5 or 1e-3")
+
+
+def split_list(text: str, *, where: str, error: type[TwinError] = TwinError, unique: bool = False) -> list[str]:
+    """The items of a comma-separated list, stripped; an empty item (``1,,2``, ``1,``, ``,1``), an empty list or,
+    with ``unique``, an item given twice refused in one ``error`` naming ``where`` and the item."""
+    lead = f"{where}: " if where else ""
+    items = [v.strip() for v in str(text).split(",")]
+    if not any(items):
+        raise error(f"{lead}expected a comma-separated list; got {brief(text)}")
+    for k, v in enumerate(items):
+        if not v:
+            raise error(f"{lead}item {k + 1} of {brief(text)} is empty; expected items separated by single commas")
+    if unique:
+        check_unique(items, where=where, error=error)
+    return items
+
+
+def check_unique(items: Sequence[Any], *, where: str, error: type[TwinError] = TwinError) -> None:
+    """Refuse a list that holds an item twice, naming it (a repeated name is a mistake, not an override)."""
+    seen: set = set()
+    for v in items:
+        if v in seen:
+            raise error(f"{where + ': ' if where else ''}{brief(v)} is given twice; expected each once")
+        seen.add(v)
+
+
 # ------------------------------------------------------------------ CSV tables
 
-# A number as a table holds it: ASCII digits, an optional sign, point and exponent (no "1_000", no
-# full-width digits, no hex), or a word for NaN or infinity (refused as not finite, with its own sentence).
-_NUMERAL = re.compile(r"\s*[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?\s*")
-_NOT_FINITE = re.compile(r"\s*[+-]?(?:nan|inf|infinity)\s*", re.IGNORECASE)
+_NUMERAL = re.compile(r"\s*" + NUMERAL + r"\s*")
+_NOT_FINITE = re.compile(r"\s*" + NOT_FINITE + r"\s*", re.IGNORECASE)
 MIN_SAMPLE_PERIOD_S = 1e-6
 MAX_SAMPLE_PERIOD_S = 1.0
 """The sample periods a table's time column may have, s: from a 1 MHz logger to 1 Hz; outside, the time

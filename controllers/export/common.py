@@ -6,6 +6,7 @@ facts = MachineFacts(x=AxisFacts(...), y=AxisFacts(...), servo_period_s=1e-3, co
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -93,12 +94,19 @@ def number(value: float) -> str:
     return "0" if text in ("-0", "0") else text
 
 
+NUMERAL = r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?"
+"""The grammar of a number in a configuration file: ASCII decimal digits, sign, point, exponent. The same text as
+``twin.io.NUMERAL`` (a test holds them equal; this package may not import the twin): no ``1_000``, ``１２``,
+``0x10`` or ``inf``, which Python's ``float()`` would take."""
+_NUMERAL = re.compile(NUMERAL)
+
+
 def parse_number(text: str, where: str) -> float:
     """A finite number from a configuration file's text; one :class:`ExportError` naming ``where`` otherwise."""
-    try:
-        v = float(text)
-    except (TypeError, ValueError):
-        raise ExportError(f"{where}: expected a number; got {text!r}") from None
+    s = text.strip(" \t\r\n") if isinstance(text, str) else None
+    if s is None or not _NUMERAL.fullmatch(s):
+        raise ExportError(f"{where}: expected a number (ASCII decimal digits such as 12, -0.5 or 1e-3); got {text!r}")
+    v = float(s)
     if not math.isfinite(v):
         raise ExportError(f"{where}: expected a finite number; got {text!r}")
     return v

@@ -29,8 +29,8 @@ __all__ = ["AXIS_KEYS", "Mc206xLaw", "read_trio", "write_trio"]
 
 AXIS_KEYS = ("UNITS", "SPEED", "ACCEL", "DECEL", *GAIN_NAMES)
 """The axis parameters a block sets, in the order it writes them."""
-_LINE = re.compile(r"(?P<key>[A-Z_]+)(\s+AXIS\s*\(\s*(?P<axis>\d+)\s*\))?\s*=\s*(?P<value>\S+)$")
-_BASE = re.compile(r"BASE\s*\(\s*(?P<axis>\d+)\s*\)$")
+_LINE = re.compile(r"(?P<key>[A-Z_]+)(\s+AXIS\s*\(\s*(?P<axis>[0-9]+)\s*\))?\s*=\s*(?P<value>\S+)$")
+_BASE = re.compile(r"BASE\s*\(\s*(?P<axis>[0-9]+)\s*\)$")
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,7 @@ from typing import Iterator, Sequence
 import numpy as np
 
 from twin.errors import TwinError
-from twin.io import OutputError, new_run_folder
+from twin.io import OutputError, new_run_folder, parse_number, split_list
 from twin.loop.registry import own_model
 from twin.machine.machine import LinearModel
 
@@ -21,20 +21,71 @@ EXIT_BAD_INPUT = 2
 
 
 class Parser(argparse.ArgumentParser):
-    """argparse with one-line errors and exit code 2 (no usage dump)."""
+    """argparse with one-line errors and exit code 2 (no usage dump), the twin's strict numbers and no flag twice.
+
+    ``type=float`` and ``type=int`` are read as :func:`number` and :func:`whole`
+    (Python's own accept ``1_000``, ``１０``, ``nan``); an option that takes a
+    value, given twice, is refused instead of keeping the last (``action="append"``
+    options are meant to repeat).
+    """
+
+    def add_argument(self, *args, **kwargs):
+        kwargs["type"] = {float: number, int: whole}.get(kwargs.get("type"), kwargs.get("type"))
+        if kwargs["type"] is None:
+            del kwargs["type"]
+        return super().add_argument(*args, **kwargs)
+
+    def parse_known_args(self, args=None, namespace=None):
+        if args is not None:
+            check_no_repeats(self, list(args))
+        return super().parse_known_args(args, namespace)
 
     def error(self, message: str) -> None:  # pragma: no cover - exercised through main()
         raise TwinError(f"{message} (see '{self.prog} --help')")
 
 
-def floats(text: str) -> list[float]:
+def check_no_repeats(parser: argparse.ArgumentParser, argv: list[str]) -> None:
+    """Refuse an option that stores one value given twice (``--free a --free b`` would keep ``b`` silently)."""
+    single = {s: a for a in parser._actions if isinstance(a, argparse._StoreAction) for s in a.option_strings}
+    seen: dict[str, str] = {}
+    for word in argv:
+        if word == "--":
+            break
+        flag = word.split("=", 1)[0]
+        action = single.get(flag)
+        if action is None:
+            continue
+        if action.dest in seen:
+            also = f" (also as {seen[action.dest]})" if seen[action.dest] != flag else ""
+            raise TwinError(f"{flag} is given twice{also}; give it once"
+                            + (" (a comma-separated list where it takes several)" if action.type in (floats, names)
+                               else "") + f" (see '{parser.prog} --help')")
+        seen[action.dest] = flag
+
+
+def number(text: str) -> float:
+    """A flag's finite number (:func:`twin.io.parse_number`: ASCII decimal, no ``1_000``, ``１０``, ``nan``)."""
     try:
-        vals = [float(v) for v in text.split(",") if v.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated numbers; got {text!r}") from None
-    if not vals or not all(np.isfinite(vals)):
-        raise argparse.ArgumentTypeError(f"expected comma-separated finite numbers; got {text!r}")
-    return vals
+        return parse_number(text, where="")
+    except TwinError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def whole(text: str) -> int:
+    """A flag's whole number (ASCII digits and a sign only)."""
+    try:
+        return parse_number(text, where="", whole=True)
+    except TwinError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def floats(text: str) -> list[float]:
+    """Comma-separated finite numbers; an empty item (``1,,2``) refused, naming it."""
+    try:
+        return [parse_number(v, where=f"item {k + 1} of {text!r}")
+                for k, v in enumerate(split_list(text, where=""))]
+    except TwinError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 MAX_SEED = 2**63 - 1
@@ -43,8 +94,8 @@ MAX_SEED = 2**63 - 1
 
 def seed(text: str) -> int:
     try:
-        seed = int(text)
-    except ValueError:
+        seed = parse_number(text, where="", whole=True)
+    except TwinError:
         seed = -1
     if not 0 <= seed <= MAX_SEED:
         raise argparse.ArgumentTypeError(f"expected a whole number from 0 to 2**63 - 1; got {text!r}")
@@ -126,10 +177,11 @@ def distinct_names(names: Sequence[str]) -> list[str]:
 
 
 def names(text: str) -> list[str]:
-    vals = [v.strip() for v in text.split(",") if v.strip()]
-    if not vals:
-        raise argparse.ArgumentTypeError(f"expected comma-separated names; got {text!r}")
-    return vals
+    """Comma-separated names, each once; an empty item (``a,,b``) or a name twice refused, naming it."""
+    try:
+        return split_list(text, where="", unique=True)
+    except TwinError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def note(text: str) -> None:

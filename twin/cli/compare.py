@@ -9,7 +9,7 @@ from typing import Any
 from twin import api as twin
 from twin.cli.common import default_rrd, distinct_names, planned_default, seed
 from twin.errors import TwinError, arg
-from twin.io import Planned, check_distinct, check_output_path, shown
+from twin.io import Planned, check_distinct, check_output_path, parse_number, shown
 from twin.loop.registry import check_controller
 from twin.measured import (
     POSITIONS,
@@ -25,10 +25,10 @@ def window(text: str) -> tuple[float, float]:
     """``T0:T1`` in s (the log's own time) as a pair."""
     a, sep, b = text.partition(":")
     try:
-        lo, hi = float(a), float(b)
-    except ValueError:
+        lo, hi = parse_number(a, where=""), parse_number(b, where="")
+    except TwinError:
         lo = hi = float("nan")
-    if not sep or not (lo < hi) or abs(lo) == float("inf") or abs(hi) == float("inf"):
+    if not sep or not (lo < hi):
         raise argparse.ArgumentTypeError(f"expected T0:T1 in s with T0 < T1 (finite); got {text!r}")
     return lo, hi
 

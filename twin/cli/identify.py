@@ -11,17 +11,15 @@ from twin.cli.compare import read_logs
 from twin.errors import TwinError, arg
 from twin.identification import identify_log
 from twin.identification.axis import identify_axis
-from twin.io import Planned, check_distinct, check_output_path, write_json_atomic
+from twin.io import Planned, check_distinct, check_output_path, parse_number, split_list, write_json_atomic
 
 
 def _counts(text: str | None) -> int | list[int] | None:
     """``--counts-per-rev N`` or ``N,N``."""
     if text is None:
         return None
-    try:
-        vals = [int(c) for c in text.split(",")]
-    except ValueError:
-        vals = []
+    vals = [parse_number(c, where=f"--counts-per-rev: item {k + 1} of {text!r}", whole=True)
+            for k, c in enumerate(split_list(text, where="--counts-per-rev"))]
     if len(vals) not in (1, 2) or min(vals) <= 0:
         raise TwinError(f"--counts-per-rev takes one positive whole number or two (x,y); got {text!r}")
     return vals[0] if len(vals) == 1 else vals

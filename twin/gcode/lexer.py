@@ -15,6 +15,7 @@ import math
 import re
 
 from twin.errors import GcodeError
+from twin.io import DECIMAL
 
 _FUNCTIONS = {
     "ABS": abs, "ACOS": lambda v: math.degrees(math.acos(v)), "ASIN": lambda v: math.degrees(math.asin(v)),
@@ -22,7 +23,7 @@ _FUNCTIONS = {
     "LN": math.log, "ROUND": lambda v: float(math.floor(v + 0.5)), "SIN": lambda v: math.sin(math.radians(v)),
     "SQRT": math.sqrt, "TAN": lambda v: math.tan(math.radians(v)),
 }
-_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)")
+_NUMBER = re.compile(DECIMAL)  # the one grammar of twin.io (ASCII digits only: regex \d also takes "１２")
 
 
 class LineCursor:

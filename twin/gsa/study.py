@@ -21,7 +21,7 @@ from typing import Any, Mapping, Sequence
 from controllers.states import AXES
 from twin.errors import arg
 from twin.gsa.parameters import AXIS_KEYS, DUMMY, Parameter, StudyError, check_name
-from twin.io import read_toml
+from twin.io import parse_number, read_toml
 from twin.loop.registry import ALL_CONTROLLERS as CONTROLLERS
 from twin.paths import KINDS
 
@@ -197,11 +197,8 @@ def parse_range(name: str, spec: Any, *, where: str = "the study") -> Parameter:
             parts = parts[:2]
         if len(parts) != 2:
             raise StudyError(f"parameter {name} in {where}: expected a range LO:HI (or LO:HI:log); got {spec!r}")
-        try:
-            lo, hi = float(parts[0]), float(parts[1])
-        except ValueError:
-            raise StudyError(f"parameter {name} in {where}: expected a range of two numbers LO:HI; "
-                             f"got {spec!r}") from None
+        lo, hi = (parse_number(v, where=f"parameter {name} in {where}: the {end} end of {spec!r}", error=StudyError)
+                  for v, end in zip(parts, ("low", "high")))
     elif isinstance(spec, Mapping):
         unknown = set(spec) - {"low", "high", "distribution"}
         if unknown or "low" not in spec or "high" not in spec:
@@ -388,10 +385,15 @@ def study_from_sources(config: str | Path | None = None, overrides: Mapping[str,
             data[k] = v
     if params:
         ranges = dict(_flat_params(data.get("param", {})))
+        given: set[str] = set()
         for text in params:
             name, sep, spec = str(text).partition("=")
             if not sep:
                 raise StudyError(f"{arg('params', '--param')} takes NAME=LO:HI (or NAME=LO:HI:log); got {text!r}")
+            if name.strip() in given:
+                raise StudyError(f"{arg('params', '--param')} gives {name.strip()} twice; expected one range per "
+                                 f"parameter")
+            given.add(name.strip())
             ranges[name.strip()] = spec.strip()
         data["param"] = ranges
     return study_from_mapping(data, where=where)

@@ -41,6 +41,7 @@ from twin.io import (
     atomic_path,
     check_output_path,
     read_csv,
+    split_list,
 )
 from twin.measured.matfile import read_mat_columns
 from twin.paths import logged_reference
@@ -372,12 +373,15 @@ def parse_columns(text: str | None) -> dict[str, str] | None:
         return None
     out: dict[str, str] = {}
     known = (LOG_TIME, *LOG_REFERENCE, *LOG_MEASURED, *LOG_COMMANDS)
-    for item in [p for p in text.split(",") if p.strip()]:
+    for item in split_list(text, where=arg("columns"), error=DataError):
         key, sep, value = item.partition("=")
         key = key.strip().lower()
         if not sep or not value.strip():
             raise DataError(f"{arg('columns')} takes NAME=COLUMN pairs separated by commas; got {item!r}")
         if key not in known:
             raise DataError(f"{arg('columns')} names {key!r}; expected some of {', '.join(known)}")
+        if key in out:
+            raise DataError(f"{arg('columns')} maps {key} twice ({out[key]!r} and {value.strip()!r}); expected each "
+                            f"once")
         out[key] = value.strip()
     return out

@@ -18,6 +18,8 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from twin.errors import arg
+from twin.io import split_list
 from twin.machine.params import GantryParams
 from twin.paper.heldout import FEED_GRID_MM_S, held_out
 from twin.paper.interpretations import (
@@ -157,7 +159,7 @@ def select(names: str | None, feed_mm_s: float | None = None, accel_mm_s2: float
     Raises :class:`~twin.errors.TwinError` for an unknown name, before any run.
     """
 
-    chosen = list(INTERPRETATIONS) if names in (None, "all") else [by_name(n.strip()) for n in names.split(",") if n.strip()]
+    chosen = list(INTERPRETATIONS) if names in (None, "all") else [by_name(n) for n in split_list(names, where=arg("interpretations"), unique=True)]
     changes = {k: float(v) for k, v in (("feed_mm_s", feed_mm_s), ("accel_mm_s2", accel_mm_s2)) if v is not None}
     return [dataclasses.replace(it, **changes) for it in chosen]
 

@@ -20,6 +20,7 @@ import numpy as np
 from controllers.contouring.laws import CCC_KEYS, CccLaw, PidFFLaw
 from controllers.contouring.pidff import PID_FF_KEYS, AxisPidFF
 from twin.errors import TwinError
+from twin.io import parse_number, split_list
 
 __all__ = ["CONSTRAINTS", "FAMILIES", "Constraint", "Task", "TuneError", "TunedKey", "constraints_with_defaults",
            "law_with", "parse_constraint", "parse_keys", "parse_range", "parse_task", "values_of"]
@@ -60,7 +61,7 @@ class Constraint:
 
 def parse_constraint(text: str) -> Constraint:
     """A constraint from ``NAME>=VALUE`` or ``NAME<=VALUE`` (:data:`CONSTRAINTS` for the names and senses)."""
-    m = re.fullmatch(r"\s*([a-z_]+)\s*(>=|<=)\s*([-+0-9.eE]+)\s*", text)
+    m = re.fullmatch(r"\s*([a-z_]+)\s*(>=|<=)\s*(\S+)\s*", text)
     if not m:
         raise TuneError(f"--constraint must be NAME>=VALUE or NAME<=VALUE; got {text!r}")
     name, op, value = m.group(1), m.group(2), m.group(3)
@@ -69,12 +70,7 @@ def parse_constraint(text: str) -> Constraint:
     if op != CONSTRAINTS[name][0]:
         raise TuneError(f"{name} is a lower bound or an upper bound as it makes sense: {name}{CONSTRAINTS[name][0]}VALUE; "
                         f"got {text!r}")
-    try:
-        limit = float(value)
-    except ValueError:
-        raise TuneError(f"--constraint {name}: expected a number after {op}; got {value!r}") from None
-    if not math.isfinite(limit):
-        raise TuneError(f"--constraint {name}: expected a finite number; got {value!r}")
+    limit = parse_number(value, where=f"--constraint {name}: the value after {op}", error=TuneError)
     return Constraint(name, op, limit)
 
 
@@ -133,11 +129,9 @@ def parse_task(text: str) -> Task:
         return Task(kind, file=rest.strip())
     if kind != "ballbar":
         raise TuneError(f"unknown task {kind!r}; expected ballbar:R,F[,X,Y], gcode:FILE or log:FILE")
-    try:
-        vals = [float(v) for v in rest.split(",")]
-    except ValueError:
-        raise TuneError(f"--task ballbar: expected R,F[,X,Y] as numbers (mm, mm/s, mm); got {rest!r}") from None
-    if len(vals) not in (2, 4) or not all(math.isfinite(v) for v in vals) or vals[0] <= 0 or vals[1] <= 0:
+    vals = [parse_number(v, where=f"--task ballbar: item {k + 1} of {rest!r} (R,F[,X,Y] in mm, mm/s, mm)",
+                         error=TuneError) for k, v in enumerate(split_list(rest, where="--task ballbar", error=TuneError))]
+    if len(vals) not in (2, 4) or vals[0] <= 0 or vals[1] <= 0:
         raise TuneError(f"--task ballbar: expected a radius and a feed > 0 (mm, mm/s) and optionally the centre X,Y "
                         f"(mm); got {rest!r}")
     center = (vals[2] * 1e-3, vals[3] * 1e-3) if len(vals) == 4 else (0.0, 0.0)
@@ -172,8 +166,8 @@ def parse_range(text: str) -> tuple[str, float, float]:
     key, sep, span = text.partition("=")
     lo, sep2, hi = span.partition(":")
     try:
-        a, b = float(lo), float(hi)
-    except ValueError:
+        a, b = parse_number(lo, where=""), parse_number(hi, where="")
+    except TwinError:
         a = b = math.nan
     if not sep or not sep2 or not (math.isfinite(a) and math.isfinite(b)) or not a < b:
         raise TuneError(f"--range must be KEY=LO:HI with LO < HI; got {text!r}")
@@ -209,7 +203,8 @@ def _default_range(law, axis: str | None, gain: str, key: str) -> tuple[float, f
 def parse_keys(text: str | Sequence[str], law, ranges: Mapping[str, tuple[float, float]] | None = None
                ) -> tuple[TunedKey, ...]:
     """The keys to tune (``x.kp,y.kd,contour_gain``) of ``law``, each with its search range."""
-    names = [k.strip() for k in (text.split(",") if isinstance(text, str) else text) if k.strip()]
+    names = (split_list(text, where="--tune", error=TuneError) if isinstance(text, str)
+             else [k.strip() for k in text if k.strip()])
     if not names:
         raise TuneError("--tune needs at least one key (e.g. x.kp,x.kd,x.ff1)")
     allowed_top = CCC_KEYS if isinstance(law, CccLaw) else ()
