@@ -118,21 +118,21 @@ def test_a_controller_is_taken_in_any_of_its_forms_and_a_wrong_one_is_refused():
     assert twin.resolve_controller(from_file, machine) is from_file
     with pytest.raises(twin.TwinError, match=r"unknown controller 'pole_placement'"):
         twin.resolve_controller("pole_placement", machine)
-    with pytest.raises(twin.TwinError, match=r"controller must be a twin.Controller, a controller file"):
+    with pytest.raises(twin.TwinError, match=r"controller= got 3; expected a twin.Controller, a controller file"):
         twin.resolve_controller(3, machine)
 
 
 @pytest.mark.parametrize("call, message", [
     (lambda m: twin.ballbar(m, radius=10), r"twin.ballbar: got an unexpected keyword argument 'radius'.*radius_mm"),
-    (lambda m: twin.ballbar(m.params), r"machine must be a twin.Machine .*got GantryParams"),
-    (lambda m: twin.identify(m, seed=-1), r"seed must be a whole number from 0 to 2\*\*63 - 1; got -1"),
-    (lambda m: twin.identify(m, seed=1.5), r"seed must be a whole number"),
-    (lambda m: twin.ballbar(m, friction_comp="no"), r"friction_comp must be True or False; got 'no'"),
-    (lambda m: twin.ballbar(m, radius_mm=True), r"radius_mm must be a positive finite number; got True"),
-    (lambda m: twin.ballbar(m, feeds_mm_s=(10, float("nan"))), r"feeds_mm_s must be a positive finite number"),
-    (lambda m: twin.ballbar(m, center_mm=(1,)), r"center_mm must hold 2 numbers"),
-    (lambda m: twin.plan(m, "x.ngc", lookahead=2.5), r"lookahead must be a whole number"),
-    (lambda m: twin.design(None, machine=m, poles="-1,-2"), r"poles must be a sequence of numbers"),
+    (lambda m: twin.ballbar(m.params), r"^twin.ballbar: machine= got a GantryParams; expected a twin.Machine \(twin.Machine"),
+    (lambda m: twin.identify(m, seed=-1), r"^twin.identify: seed= got -1; expected a whole number from 0 to 2\*\*63 - 1$"),
+    (lambda m: twin.identify(m, seed=1.5), r"seed= got 1.5; expected a whole number"),
+    (lambda m: twin.ballbar(m, friction_comp="no"), r"^twin.ballbar: friction_comp= got 'no'; expected True or False$"),
+    (lambda m: twin.ballbar(m, radius_mm=True), r"radius_mm= got True; expected a positive finite number of mm$"),
+    (lambda m: twin.ballbar(m, feeds_mm_s=(10, float("nan"))), r"feeds_mm_s= got a tuple \(10, nan\); .*\(item 2 is nan\)"),
+    (lambda m: twin.ballbar(m, center_mm=(1,)), r"center_mm= got a tuple \(1,\); expected a pair .* \(it holds 1\)"),
+    (lambda m: twin.plan(m, "x.ngc", lookahead=2.5), r"lookahead= got 2.5; expected None or a whole number of pieces"),
+    (lambda m: twin.design(None, machine=m, poles="-1,-2"), r"poles= got '-1,-2'; expected None or a sequence of 4"),
 ])
 def test_the_api_refuses_a_wrong_argument_in_one_twin_error(call, message):
     with pytest.raises(twin.TwinError, match=message):

@@ -16,16 +16,34 @@ identification, design, ballbar tests and part programs.
 
 from __future__ import annotations
 
-import functools
-import inspect
-import math
+import cmath
 from pathlib import Path
 from typing import Any, Sequence
 
-from twin.errors import TwinError
-from twin.gcode import PlannerConfig, plan_file, run_plan
+import numpy as np
+
+from controllers.errors import ControllerError
+from twin.errors import (
+    FLAG,
+    PATH,
+    SEED,
+    TEXT,
+    Kind,
+    TwinError,
+    accepts,
+    choice,
+    instance,
+    is_real,
+    number,
+    optional,
+    sequence,
+    whole,
+)
+from twin.gcode import Plan, PlannerConfig, plan_file, run_plan
+from twin.gcode.profile import KINDS as PLANNERS
 from twin.gsa import SensitivityResult, Study, sensitivity
 from twin.identification import IdentificationResult, identify_machine
+from twin.identification.excitation import KINDS as EXCITATION_KINDS
 from twin.iso230 import ballbar_test
 from twin.loop.registry import (
     CONTROLLERS,
@@ -36,7 +54,7 @@ from twin.loop.registry import (
 from twin.loop.results import XY, RunMetrics
 from twin.loop.run import RunResult, default_run_rrd_name
 from twin.loop.run import run as _run
-from twin.machine.machine import LinearModel, Machine
+from twin.machine.machine import MACHINE, MODEL, LinearModel, Machine
 from twin.machine.params import GantryParams
 from twin.measured import (
     calibrate,
@@ -44,8 +62,9 @@ from twin.measured import (
     load_controller_file,
     read_log,
 )
-from twin.measured.controller_file import resolve_controller
+from twin.measured.controller_file import CONTROLLER, DESIGN, resolve_controller
 from twin.paper.table1 import Reproduction, reproduce
+from twin.paths import Reference
 from twin.paths.spec import (
     DEFAULT_ACCEL_MM_S2,
     DEFAULT_FEED_MM_S,
@@ -59,44 +78,25 @@ from twin.paths.spec import (
 )
 from twin.sweep import friction_sweep
 
-MAX_SEED = 2**63 - 1
+_MACHINE_OPT = optional(MACHINE)
+_MM_POS = number(positive=True, unit="mm")
+_XY_MM = sequence(number(unit="mm"), n=2, what="a pair of finite numbers (x, y) in mm")
+_POLE = Kind("a real or complex number (rad/s)", lambda v: is_real(v) or (isinstance(v, complex) and cmath.isfinite(v)))
+_MATRIX = Kind("a square matrix of finite numbers", lambda v: not isinstance(v, (str, bytes)) and _square(v))
+_TWIN = optional(Kind("a twin.Twin (its physics, to reuse)", lambda v: hasattr(v, "tick") and hasattr(v, "reset")))
+_PATH = Kind("a path (twin.circle, twin.square, twin.step) or a twin.Reference sampled for this machine",
+             lambda v: isinstance(v, (PathSpec, Reference)))
 
 
-def _checked(func):
-    """A public function that refuses a wrong keyword, or a value of a common kind, in one :class:`TwinError`.
-
-    The binding of the call is checked against the signature (an unknown or
-    missing keyword names the accepted ones); ``machine`` must be a
-    :class:`Machine`, ``seed`` a whole number from 0 to 2**63 - 1, and the
-    flags (``friction_comp``, ``allow_unstable``) booleans.
-    """
-    sig = inspect.signature(func)
-
-    @functools.wraps(func)
-    def wrapper(*args, **kwargs):
-        try:
-            bound = sig.bind(*args, **kwargs)
-        except TypeError as exc:
-            accepted = ", ".join(n for n in sig.parameters)
-            raise TwinError(f"twin.{func.__name__}: {exc}; it accepts {accepted}") from None
-        a = bound.arguments
-        if "machine" in a and not isinstance(a["machine"], Machine):
-            raise TwinError(f"twin.{func.__name__}: machine must be a twin.Machine (twin.Machine.from_toml(path)); got "
-                            f"{type(a['machine']).__name__}")
-        if "seed" in a and not (type(a["seed"]) is int and 0 <= a["seed"] <= MAX_SEED):
-            raise TwinError(f"twin.{func.__name__}: seed must be a whole number from 0 to 2**63 - 1; got {a['seed']!r}")
-        for flag in ("friction_comp", "allow_unstable"):
-            if flag in a and not isinstance(a[flag], bool):
-                raise TwinError(f"twin.{func.__name__}: {flag} must be True or False; got {a[flag]!r}")
-        return func(*args, **kwargs)
-
-    return wrapper
+def _square(v: Any) -> bool:
+    a = np.asarray(v, dtype=float)
+    return a.ndim == 2 and a.shape[0] == a.shape[1] and bool(np.all(np.isfinite(a)))
 
 
 # ------------------------------------------------------------------ model and design
 
 
-@_checked
+@accepts(machine=MACHINE, seed=SEED, kind=choice(*EXCITATION_KINDS), duration_s=number(positive=True, unit="s"))
 def identify(machine: Machine, *, seed: int = 0, kind: str = "prbs", duration_s: float = 10.0):
     """Identify the coupled model on the twin (excitation, least squares and output error, fresh validation).
 
@@ -109,7 +109,10 @@ def identify(machine: Machine, *, seed: int = 0, kind: str = "prbs", duration_s:
     return identify_machine(machine.params, seed=seed, kind=kind, duration_s=duration_s)
 
 
-@_checked
+@accepts(_closed=True, model=MODEL, machine=_MACHINE_OPT, poles=optional(sequence(_POLE, n=4)), allow_unstable=FLAG,
+         seed=SEED, position_weight=optional(number(nonnegative=True)), Q=optional(_MATRIX), R=optional(_MATRIX),
+         servo_period_s=optional(number(positive=True)),
+         model_source=optional(TEXT))
 def design(model=None, *, machine: Machine | None = None, poles: Sequence[complex] | None = None,
            allow_unstable: bool = False, seed: int = 0, **kwargs: Any) -> Design:
     """Every controller of the paper, designed from ``model`` (default: the machine's own, or eq. 17 without one).
@@ -126,14 +129,15 @@ def design(model=None, *, machine: Machine | None = None, poles: Sequence[comple
     ``.pole_placement``, ``.lqr_energy``, ``.lqr_modified``, ``.servo``,
     ``.controller(name)``.
     """
-    if poles is not None and (isinstance(poles, (str, bytes)) or not all(
-            isinstance(p, (int, float, complex)) and not isinstance(p, bool) for p in poles)):
-        raise TwinError(f"twin.design: poles must be a sequence of numbers (rad/s); got {poles!r:.60}")
     params = machine.params if machine is not None else None
-    return Design.of(model, params, poles=poles, allow_unstable=allow_unstable, seed=seed, **kwargs)
+    try:
+        return Design.of(model, params, poles=poles, allow_unstable=allow_unstable, seed=seed, **kwargs)
+    except ControllerError as exc:  # the designs' own refusals (Q without R, a singular model)
+        raise TwinError(f"twin.design: {exc}") from None
 
 
-@_checked
+@accepts(machine=MACHINE, controller=CONTROLLER, path=_PATH, design=DESIGN, seed=SEED, friction_comp=FLAG,
+         allow_unstable=FLAG, twin=_TWIN)
 def run(machine: Machine, controller: Any, path, *, design: Design | None = None, seed: int = 0,
         friction_comp: bool = False, allow_unstable: bool = False, twin=None) -> RunResult:
     """One closed-loop run of ``controller`` on ``machine`` along ``path`` (:func:`twin.loop.run.run`).
@@ -152,7 +156,9 @@ def run(machine: Machine, controller: Any, path, *, design: Design | None = None
 # ------------------------------------------------------------------ the machine shop
 
 
-@_checked
+@accepts(machine=MACHINE, controller=CONTROLLER, radius_mm=_MM_POS,
+         feeds_mm_s=sequence(number(positive=True, unit="mm/s"), unique=True), center_mm=_XY_MM, friction_comp=FLAG,
+         seed=SEED, design=DESIGN)
 def ballbar(machine: Machine, controller: Any = "pole-placement", *, radius_mm: float = 50.0,
             feeds_mm_s: Sequence[float] = (10.0,), center_mm: Sequence[float] = (0.0, 0.0),
             friction_comp: bool = False, seed: int = 0, design: Design | None = None):
@@ -166,14 +172,16 @@ def ballbar(machine: Machine, controller: Any = "pole-placement", *, radius_mm: 
     as ``twin ballbar --json``.
     """
     ctrl = resolve_controller(controller, machine, design)
-    return ballbar_test(machine.params, controller=ctrl, radius_m=_mm(radius_mm, "radius_mm") * 1e-3,
-                        feeds_m_s=tuple(_mm(f, "feeds_mm_s") * 1e-3 for f in _seq(feeds_mm_s, "feeds_mm_s")),
-                        center_xy_m=tuple(_mm(c, "center_mm", positive=False) * 1e-3 for c in
-                                          _seq(center_mm, "center_mm", 2)),
+    return ballbar_test(machine.params, controller=ctrl, radius_m=float(radius_mm) * 1e-3,
+                        feeds_m_s=tuple(float(f) * 1e-3 for f in feeds_mm_s),
+                        center_xy_m=tuple(float(c) * 1e-3 for c in center_mm),
                         friction_comp=friction_comp, seed=seed, designs=design)
 
 
-@_checked
+@accepts(machine=MACHINE, program=PATH, planner=choice(*PLANNERS), origin_mm=_XY_MM,
+         accel_mm_s2=optional(number(positive=True, unit="mm/s^2")), jerk_mm_s3=optional(number(positive=True, unit="mm/s^3")),
+         tolerance_mm=optional(_MM_POS), lookahead=optional(whole(1, what="pieces")),
+         rapid_mm_s=optional(number(positive=True, unit="mm/s")))
 def plan(machine: Machine, program: str | Path, *, planner: str = "trapezoid", origin_mm: Sequence[float] = (0.0, 0.0),
          accel_mm_s2: float | None = None, jerk_mm_s3: float | None = None, tolerance_mm: float | None = None,
          lookahead: int | None = None, rapid_mm_s: float | None = None):
@@ -186,20 +194,19 @@ def plan(machine: Machine, program: str | Path, *, planner: str = "trapezoid", o
     :class:`twin.gcode.Plan`; ``.reference`` is what :func:`twin.run` follows,
     ``twin.gcode.plan_report(p)`` its contour error against the program.
     """
-    config = {k: _mm(v, k) * 1e-3 for k, v in (("accel_mm_s2", accel_mm_s2), ("jerk_mm_s3", jerk_mm_s3),
+    config = {k: float(v) * 1e-3 for k, v in (("accel_mm_s2", accel_mm_s2), ("jerk_mm_s3", jerk_mm_s3),
                                                  ("tolerance_mm", tolerance_mm), ("rapid_mm_s", rapid_mm_s))
               if v is not None}
     si = {"accel_mm_s2": "accel_m_s2", "jerk_mm_s3": "jerk_m_s3", "tolerance_mm": "tolerance_m", "rapid_mm_s": "rapid_m_s"}
     config = {si[k]: v for k, v in config.items()}
     if lookahead is not None:
-        if type(lookahead) is not int:
-            raise TwinError(f"twin.plan: lookahead must be a whole number of pieces; got {lookahead!r}")
-        config["lookahead"] = lookahead
+        config["lookahead"] = int(lookahead)
     return plan_file(program, machine.params, PlannerConfig(kind=planner, **config),
-                     origin_xy_m=tuple(_mm(o, "origin_mm", positive=False) * 1e-3 for o in _seq(origin_mm, "origin_mm", 2)))
+                     origin_xy_m=tuple(float(o) * 1e-3 for o in origin_mm))
 
 
-@_checked
+@accepts(machine=MACHINE, controller=CONTROLLER, program_plan=instance(Plan, what="a twin.gcode.Plan (twin.plan(machine, "
+         "program) makes one)"), design=DESIGN, seed=SEED, friction_comp=FLAG)
 def run_program(machine: Machine, controller: Any, program_plan, *, design: Design | None = None, seed: int = 0,
                 friction_comp: bool = False):
     """A planned part program in the closed loop, with the contour error of every block against the programmed geometry.
@@ -211,23 +218,6 @@ def run_program(machine: Machine, controller: Any, program_plan, *, design: Desi
     """
     ctrl = resolve_controller(controller, machine, design)
     return run_plan(machine.params, ctrl, program_plan, seed=seed, friction_comp=friction_comp)
-
-
-def _seq(value: Any, name: str, n: int | None = None) -> tuple:
-    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
-        raise TwinError(f"{name} must be a sequence of numbers; got {value!r:.60}")
-    if n is not None and len(value) != n:
-        raise TwinError(f"{name} must hold {n} numbers (x, y); got {len(value)}")
-    return tuple(value)
-
-
-def _mm(value: Any, name: str, *, positive: bool = True) -> float:
-    """A number at the edge: a real int or float (no bool, no text), finite, positive where it must be."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or (
-            positive and value <= 0):
-        kind = "a positive finite number" if positive else "a finite number"
-        raise TwinError(f"{name} must be {kind}; got {value!r:.60}")
-    return float(value)
 
 
 __all__ = [

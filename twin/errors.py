@@ -107,13 +107,19 @@ _GOT.maxlist = _GOT.maxtuple = _GOT.maxdict = 4
 _GOT.maxlevel = 2
 
 
+def a_type(value: Any) -> str:
+    """"a GantryParams", "an int": the type of ``value`` with its article."""
+    name = type(value).__name__
+    return f"{'an' if name[:1].lower() in 'aeiou' else 'a'} {name}"
+
+
 def got(value: Any) -> str:
     """What a caller passed, for a message: a plain value as its short repr, any other object by its type."""
     if value is None or isinstance(value, (bool, numbers.Number, str, bytes)):
         return _GOT.repr(value)
     if isinstance(value, (list, tuple, dict, set)):
-        return f"a {type(value).__name__} {_GOT.repr(value)}"
-    return f"a {type(value).__name__}"
+        return f"{a_type(value)} {_GOT.repr(value)}"
+    return a_type(value)
 
 
 @dataclass(frozen=True)
@@ -187,7 +193,7 @@ def instance(*types: type, what: str) -> Kind:
 
 def optional(kind: Kind) -> Kind:
     """None, or what ``kind`` accepts."""
-    return Kind(f"{kind.expected} or None", lambda v: v is None or kind.test(v))
+    return Kind(f"None or {kind.expected}", lambda v: v is None or kind.test(v))
 
 
 def _is_sequence(v: Any) -> bool:
@@ -222,7 +228,7 @@ def sequence(item: Kind, *, n: int | None = None, nonempty: bool = True, unique:
     return Kind(words, test)
 
 
-def accepts(_name: str | None = None, **kinds: Kind) -> Callable:
+def accepts(_name: str | None = None, *, _closed: bool = False, **kinds: Kind) -> Callable:
     """A public function that checks its call before it does anything: one :class:`TwinError` per wrong argument.
 
     @accepts(machine=MACHINE, seed=SEED, feed_mm_s=number(positive=True, unit="mm/s"))
@@ -231,7 +237,8 @@ def accepts(_name: str | None = None, **kinds: Kind) -> Callable:
     The call is bound to the signature first (an unknown or missing keyword
     names those it accepts); then each argument given (defaults are not
     checked) against its :class:`Kind`. A kind for a name the signature does
-    not have checks that key of its ``**kwargs``. The message names the
+    not have checks that key of its ``**kwargs`` (with ``_closed``, a key of
+    ``**kwargs`` without a kind is refused, naming those it takes). The message names the
     function (in the library's text only), the keyword (the flag on the
     command line), what it got and what it accepts:
     ``twin.run: machine= got a GantryParams; expected a twin.Machine (...)``.
@@ -252,7 +259,12 @@ def accepts(_name: str | None = None, **kinds: Kind) -> Callable:
                 raise TwinError(f"{label}: {exc}; it accepts {shown}") from None
             given = dict(bound.arguments)
             if varkw is not None:
-                given.update(given.pop(varkw, {}))
+                extra = given.pop(varkw, {})
+                unknown = [k for k in extra if k not in kinds or k in sig.parameters] if _closed else []
+                if unknown:
+                    takes = ", ".join([shown, *(k for k in kinds if k not in sig.parameters)])
+                    raise TwinError(f"{label}: got an unexpected keyword argument {unknown[0]!r}; it accepts {takes}")
+                given.update(extra)
             for key, kind in kinds.items():
                 if key in given:
                     reason = kind.refusal(given[key])
@@ -269,3 +281,8 @@ def accepts(_name: str | None = None, **kinds: Kind) -> Callable:
 
 def _flag(keyword: str) -> str:
     return "--" + keyword.replace("_", "-")
+
+
+MAX_SEED = 2**63 - 1
+SEED = whole(0, MAX_SEED)
+"""A seed: the sweep table stores seeds as 64-bit integers."""

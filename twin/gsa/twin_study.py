@@ -14,6 +14,7 @@ import numpy as np
 
 from twin.engine.checks import check_paths
 from twin.engine.executors import check_executor as check
+from twin.errors import CALLABLE, FLAG, PATH, TEXT, accepts, instance, optional, whole
 from twin.gsa.parameters import DUMMY, check_name, check_ranges, machine_for
 from twin.gsa.points import (
     FORMAT_VERSION,
@@ -25,10 +26,11 @@ from twin.gsa.points import (
 )
 from twin.gsa.run import planned_outputs, run_study, study_digest
 from twin.gsa.sampling import make_design
-from twin.gsa.study import KPIS, StudyError
+from twin.gsa.study import KPIS, Study, StudyError
 from twin.io import check_output_dir
 from twin.loop.errors import USER_ERRORS
 from twin.loop.registry import friction_ff_v
+from twin.machine.machine import MACHINE_OR_PARAMS, MODEL
 from twin.machine.params import params_to_dict
 from twin.sweep.worker import build_named_path
 
@@ -164,6 +166,9 @@ def check_executor(workers: int | None, scheduler: str | None) -> None:
     check(workers, scheduler, error=StudyError)
 
 
+@accepts(machine=MACHINE_OR_PARAMS, study=instance(Study, what="a twin.Study (twin.gsa.study_from_sources(path) makes "
+         "one)"), out=optional(PATH), model=MODEL, plots=FLAG, rrd=optional(PATH | FLAG), workers=optional(whole(0)),
+         scheduler=optional(TEXT), force=FLAG, notify=optional(CALLABLE))
 def sensitivity(machine, study, out: str | Path | None = None, *, model=None, plots: bool = True,
                 rrd: str | Path | bool | None = None, prepared: PreparedStudy | None = None, **kw):
     """Run a sensitivity study of the twin; return its :class:`~twin.gsa.result.SensitivityResult`.

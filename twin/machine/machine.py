@@ -12,12 +12,12 @@ from pathlib import Path
 import numpy as np
 
 from controllers.states import INPUTS, OUTPUTS, STATES
-from twin.errors import TwinError
+from twin.errors import PATH, Kind, TwinError, a_type, accepts, instance, optional
 from twin.machine.linear import paper_model
 from twin.machine.model_file import load_model_file
 from twin.machine.params import GantryParams, load_params
 
-__all__ = ["LinearModel", "Machine"]
+__all__ = ["LinearModel", "Machine", "MACHINE", "MACHINE_OR_PARAMS", "MODEL"]
 
 
 @dataclass(frozen=True)
@@ -49,6 +49,7 @@ class LinearModel:
         return cls(*paper_model(), source=source)
 
     @classmethod
+    @accepts(path=PATH)
     def from_file(cls, path: str | Path) -> "LinearModel":
         """A model file written by ``twin identify --out``."""
         return cls(*load_model_file(path), source=f"identified model {path}")
@@ -116,7 +117,13 @@ class Machine:
     params: GantryParams = field(default_factory=GantryParams)
     source: str = "the paper's machine"
 
+    def __post_init__(self) -> None:
+        if not isinstance(self.params, GantryParams):
+            raise TwinError(f"twin.Machine: params= got {a_type(self.params)}; expected a twin.GantryParams "
+                            f"(twin.Machine.from_toml(path) reads a parameter file)")
+
     @classmethod
+    @accepts(path=optional(PATH))
     def from_toml(cls, path: str | Path | None) -> "Machine":
         """The machine of a TOML parameter file; ``None`` gives the paper's."""
         return cls(load_params(path), "the paper's machine" if path is None else str(path))
@@ -136,3 +143,12 @@ class Machine:
         )
 
         return LinearModel(*linearise(self.params), source=f"the twin of {self.source}, linearised")
+
+
+MACHINE = instance(Machine, what="a twin.Machine (twin.Machine(params=p) makes one from a GantryParams, "
+                   "twin.Machine.from_toml(path) from a file)")
+"""The kind of a ``machine=`` argument (:func:`twin.errors.accepts`)."""
+MACHINE_OR_PARAMS = instance(Machine, GantryParams, what="a twin.Machine or a twin.GantryParams")
+MODEL = Kind("a model with A, B and C (a twin.LinearModel, twin.identify's result), or None for the machine's own "
+             "(pass the machine as machine=)", lambda v: v is None or (not isinstance(v, Machine)
+                                                                       and all(hasattr(v, k) for k in "ABC")))

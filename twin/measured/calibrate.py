@@ -49,10 +49,26 @@ from typing import Callable, Sequence
 import numpy as np
 
 from twin.engine.executors import default_workers
-from twin.errors import DataError, TwinError, arg
+from twin.errors import (
+    CALLABLE,
+    FLAG,
+    SEED,
+    TEXT,
+    DataError,
+    Kind,
+    TwinError,
+    accepts,
+    arg,
+    choice,
+    instance,
+    number,
+    optional,
+    sequence,
+    whole,
+)
 from twin.loop.errors import USER_ERRORS
 from twin.loop.results import XY
-from twin.machine.machine import Machine
+from twin.machine.machine import MACHINE, Machine
 from twin.machine.sim import quiet_mujoco_warnings
 from twin.measured.calibration import (
     CalibratedParameter,
@@ -69,7 +85,7 @@ from twin.measured.cases import (
     tracking_error,
 )
 from twin.measured.compare import tracking_error_fit
-from twin.measured.controller_file import resolve_controller
+from twin.measured.controller_file import CONTROLLER, resolve_controller
 from twin.measured.logs import MeasuredLog
 from twin.measured.parameters import (
     FreeParameter,
@@ -346,6 +362,17 @@ def _cases(machine, controller, log, fit_window_s, validate_window_s, validate_l
     return fit, val
 
 
+_LOG = instance(MeasuredLog, what="a MeasuredLog (twin.read_log(path) reads one)")
+_LOG_PAIR = Kind("a pair (MeasuredLog, controller)", lambda v: isinstance(v, tuple) and len(v) == 2
+                 and isinstance(v[0], MeasuredLog))
+_WINDOW = optional(sequence(number(unit="s"), n=2, what="a window (T0, T1) in s"))
+
+
+@accepts(machine=MACHINE, controller=CONTROLLER | sequence(CONTROLLER), log=_LOG | sequence(_LOG),
+         free=sequence(TEXT, unique=True, what="a sequence of parameter keys such as ('x.coulomb_n',), each once"),
+         fit_window_s=_WINDOW, validate_window_s=_WINDOW, validate_logs=sequence(_LOG | _LOG_PAIR, nonempty=False),
+         global_search=FLAG, seed=SEED, workers=optional(whole(1)), max_evaluations=whole(2, 100000),
+         progress=optional(CALLABLE), target=choice(*TARGETS))
 def calibrate(machine: Machine, controller, log, free: Sequence[str], *, fit_window_s=None, validate_window_s=None,
               validate_logs: Sequence = (), global_search: bool = True, seed: int = 0, workers: int | None = None,
               max_evaluations: int = 2000, progress: Callable[[str], None] | None = None,

@@ -46,10 +46,24 @@ from typing import Any
 
 import numpy as np
 
-from twin.errors import DataError, TwinError, arg
+from twin.errors import (
+    FLAG,
+    SEED,
+    DataError,
+    Kind,
+    TwinError,
+    accepts,
+    arg,
+    choice,
+    instance,
+    number,
+    optional,
+    sequence,
+)
 from twin.io import check_output_path
 from twin.loop.results import XY, EdgeResult
-from twin.measured.controller_file import resolve_controller
+from twin.machine.machine import MACHINE
+from twin.measured.controller_file import CONTROLLER, resolve_controller
 from twin.measured.logs import MeasuredLog, twin_positions
 from twin.measured.plots import plot_comparison
 from twin.metrics import fit_percent
@@ -345,6 +359,10 @@ def _largest(diff: np.ndarray, t: np.ndarray, ref: np.ndarray, s: np.ndarray, me
                       measured_m=float(meas[k]), twin_m=float(tw[k]))
 
 
+@accepts(machine=MACHINE, controller=CONTROLLER, log=instance(MeasuredLog, what="a MeasuredLog (twin.read_log(path) reads one)"),
+         align=FLAG, max_offset_s=number(positive=True, unit="s"), window_s=optional(sequence(number(unit="s"), n=2, what="a window (T0, T1) in s")),
+         position=choice("feedback", "tool"), seed=SEED, allow_unstable=FLAG,
+         twin=optional(Kind("a twin.Twin", lambda v: hasattr(v, "tick") and hasattr(v, "reset"))))
 def compare(machine, controller, log: MeasuredLog, *, align: bool = False, max_offset_s: float = DEFAULT_MAX_OFFSET_S,
             window_s: tuple[float, float] | None = None, position: str = "feedback", seed: int = 0,
             allow_unstable: bool = False, twin=None) -> Comparison:

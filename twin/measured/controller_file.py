@@ -36,6 +36,7 @@ becomes a :class:`twin.loop.contouring.ContouringController` (docs/contouring.md
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
@@ -55,11 +56,12 @@ from controllers.transfer_design import (
     lead_lag_integral_tf,
     pid_tf,
 )
-from twin.errors import TwinError
+from twin.errors import PATH, Kind, TwinError, accepts, instance, optional
 from twin.io import read_input_text, read_toml
 from twin.loop.contouring import ContouringController, law_controller
 from twin.loop.registry import ALL_CONTROLLERS, Controller, Design, check_controller
 from twin.machine.linear import paper_model
+from twin.machine.machine import MACHINE
 
 __all__ = ["CONTROLLER_KINDS", "ERROR_UNITS", "AxisLaw", "ControllerFile", "ControllerFileError",
            "controller_from_dict", "load_controller_file", "resolve_controller"]
@@ -409,6 +411,15 @@ def _trio(path: Path):
     return law_controller(path.stem, law, source=str(path))
 
 
+CONTROLLER = Kind(f"a twin.Controller, a controller file (read, or its .toml, .ini or .bas path) or a controller's "
+                  f"name ({', '.join(ALL_CONTROLLERS)})",
+                  lambda v: isinstance(v, (Controller, ControllerFile, ContouringController, str, os.PathLike)))
+"""The kind of a ``controller=`` argument: the forms :func:`resolve_controller` takes (a name is checked there)."""
+DESIGN = optional(instance(Design, what="a twin.Design (twin.design(model, machine=machine) makes one)"))
+"""The kind of a ``design=`` argument."""
+
+
+@accepts(path=PATH)
 def load_controller_file(path: str | Path):
     """Read a controller file: TOML (module docstring), a LinuxCNC INI (``.ini``) or a TrioBASIC block (``.bas``).
 
@@ -430,6 +441,7 @@ def load_controller_file(path: str | Path):
     return controller_from_dict(data, source=str(path))
 
 
+@accepts(controller=CONTROLLER, machine=MACHINE, design=DESIGN)
 def resolve_controller(controller: Any, machine, design=None):
     """A controller from any of the forms the API takes: a :class:`Controller`, a controller file (read or a path
     to one), or a registry name (designed from ``design``, else from the machine's own model)."""

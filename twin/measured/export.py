@@ -29,10 +29,11 @@ from controllers.export import (
 )
 from controllers.export.linuxcnc import write_linuxcnc
 from controllers.export.trio import write_trio
-from twin.errors import TwinError, arg
+from twin.errors import FLAG, PATH, TEXT, TwinError, accepts, arg, choice, instance
 from twin.gcode.limits import DEFAULT_ACCEL_M_S2, drive_limits
 from twin.io import Planned, check_distinct, check_output_path, write_text_atomic
 from twin.loop.contouring import ContouringController
+from twin.machine.params import GantryParams
 
 __all__ = ["ExportRefused", "ExportResult", "export_controller", "law_of", "machine_facts"]
 
@@ -100,6 +101,8 @@ class ExportResult:
         return "\n".join(lines)
 
 
+@accepts(params=instance(GantryParams, what="a twin.GantryParams (machine.params)"), fmt=choice(*FORMATS), out=PATH,
+         force=FLAG, source=TEXT)
 def export_controller(controller, params, fmt: str, out: str | Path, *, force: bool = False,
                       source: str = "the twin") -> ExportResult:
     """Write ``controller`` for the target ``fmt`` at ``out`` (refused in one sentence before any file is written).

@@ -34,7 +34,7 @@ from typing import Mapping
 
 import numpy as np
 
-from twin.errors import DataError, arg
+from twin.errors import FLAG, PATH, DataError, Kind, accepts, arg, optional
 from twin.io import (
     MAX_SAMPLE_PERIOD_S,
     MIN_SAMPLE_PERIOD_S,
@@ -309,6 +309,10 @@ def _read_mat(path: Path, columns: Mapping[str, str] | None, measured: bool) -> 
     return _build(values, lines, f"log {str(path)!r}", str(path), measured)
 
 
+@accepts(path=PATH, columns=optional(Kind("a mapping of log names to column names (str to str)",
+                                           lambda v: isinstance(v, Mapping) and all(isinstance(k, str) and isinstance(c, str)
+                                                                                    for k, c in v.items()))),
+         measured=FLAG)
 def read_log(path: str | Path, *, columns: Mapping[str, str] | None = None, measured: bool = True) -> MeasuredLog:
     """Read a closed-loop log (CSV, or ``.mat`` by its suffix) into a :class:`MeasuredLog`.
 

@@ -24,7 +24,17 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from controllers.mc206x import MC206XScaling, physical_equivalent
-from twin.errors import TwinError, arg
+from twin.errors import (
+    CALLABLE,
+    FLAG,
+    PATH,
+    SEED,
+    TwinError,
+    accepts,
+    arg,
+    number,
+    optional,
+)
 from twin.identification import identify_machine
 from twin.io import write_json_atomic, write_text_atomic
 from twin.loop.closedloop import run_closed_loop
@@ -32,7 +42,7 @@ from twin.loop.lineartwin import servo_as_state_feedback, simulate_linear
 from twin.loop.recording import write_recording
 from twin.loop.registry import CONTROLLERS, STATE_FEEDBACK, Design
 from twin.loop.results import XY, EdgeResult, RunMetrics, run_summary
-from twin.machine.machine import LinearModel, Machine
+from twin.machine.machine import MACHINE, LinearModel, Machine
 from twin.machine.sim import Twin
 from twin.paper.alignment import reference_fits
 from twin.paper.interpretations import Interpretation, check_claims
@@ -345,6 +355,9 @@ def _record(record_dir, kind: str, size: float, reading: Interpretation, trajs: 
     return str(out)
 
 
+@accepts(machine=MACHINE, seed=SEED, feed_mm_s=optional(number(positive=True, unit="mm/s")),
+         accel_mm_s2=optional(number(positive=True, unit="mm/s^2")), identify=FLAG, record_dir=optional(PATH),
+         progress=optional(CALLABLE))
 def reproduce(machine: Machine, *, seed: int = 0, feed_mm_s: float | None = None, accel_mm_s2: float | None = None,
               identify: bool = True, record_dir=None, progress: Callable[[str], None] | None = None,
               reading: Interpretation | None = None) -> Reproduction:

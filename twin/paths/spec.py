@@ -10,10 +10,10 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from twin.errors import TwinError
+from twin.errors import Kind, TwinError, accepts, choice, number
 from twin.machine.params import GantryParams
 from twin.paths.profile import trapezoid_time_s
-from twin.paths.reference import check_kind
+from twin.paths.reference import DIRECTIONS, STEP_AXES, check_kind
 from twin.paths.shapes import make_path
 
 __all__ = ["DEFAULT_FEED_MM_S", "DEFAULT_ACCEL_MM_S2", "MAX_PATH_S", "PathSpec", "circle", "square", "step",
@@ -25,6 +25,15 @@ DEFAULT_ACCEL_MM_S2 = 500.0
 """Default tangential acceleration limit, mm/s^2."""
 MAX_PATH_S = 3600.0
 """Longest motion a path may take, s (an hour: 3.6 million servo samples)."""
+
+
+_SIZE = number(positive=True, unit="mm")
+_FEED = number(positive=True, unit="mm/s")
+_ACCEL = number(positive=True, unit="mm/s^2")
+_SECONDS = number(nonnegative=True, unit="s")
+_DWELL = _SECONDS | Kind("a pair of them (before, after)", lambda v: isinstance(v, (list, tuple)) and len(v) == 2
+                         and all(_SECONDS.test(x) for x in v))
+_DIRECTION = choice(*DIRECTIONS)
 
 
 @dataclass(frozen=True)
@@ -57,23 +66,30 @@ class PathSpec:
         return f"{self.kind} of {self.size_mm:g} mm"
 
 
+@accepts(_closed=True, radius_mm=_SIZE, feed_mm_s=_FEED, accel_mm_s2=_ACCEL, direction=_DIRECTION,
+         start_angle_rad=number(unit="rad"), dwell_s=_DWELL)
 def circle(radius_mm: float, feed_mm_s: float = DEFAULT_FEED_MM_S, *, accel_mm_s2: float = DEFAULT_ACCEL_MM_S2,
            **options: Any) -> PathSpec:
     """A full circle of ``radius_mm`` from the table's home, at ``feed_mm_s`` (mm/s)."""
     return PathSpec("circle", radius_mm, feed_mm_s, accel_mm_s2, tuple(sorted(options.items())))
 
 
+@accepts(_closed=True, side_mm=_SIZE, feed_mm_s=_FEED, accel_mm_s2=_ACCEL, direction=_DIRECTION, dwell_s=_DWELL,
+         corner_dwell_s=_SECONDS)
 def square(side_mm: float, feed_mm_s: float = DEFAULT_FEED_MM_S, *, accel_mm_s2: float = DEFAULT_ACCEL_MM_S2,
            **options: Any) -> PathSpec:
     """A square of ``side_mm`` from the table's home, exact stop at each corner, at ``feed_mm_s`` (mm/s)."""
     return PathSpec("square", side_mm, feed_mm_s, accel_mm_s2, tuple(sorted(options.items())))
 
 
+@accepts(_closed=True, size_mm=number(nonzero=True, unit="mm (signed)"), axis=choice(*STEP_AXES), settle_s=_SECONDS)
 def step(size_mm: float, **options: Any) -> PathSpec:
     """A step of ``size_mm`` (signed) on ``axis`` ("x", "y" or "both"; keyword, default "x")."""
     return PathSpec("step", size_mm, options=tuple(sorted(options.items())))
 
 
+@accepts(kind=Kind("a path kind (str)", lambda v: isinstance(v, str)), size_mm=number(nonzero=True, unit="mm"), feed_mm_s=_FEED,
+         accel_mm_s2=_ACCEL)
 def path_spec(kind: str, size_mm: float, feed_mm_s: float = DEFAULT_FEED_MM_S,
               accel_mm_s2: float = DEFAULT_ACCEL_MM_S2) -> PathSpec:
     """A path by kind name (the CLI's ``--path``), checked."""

@@ -21,11 +21,21 @@ from twin.engine.checks import check_paths
 from twin.engine.executors import check_executor
 from twin.engine.run import Progress, SweepResult, interrupts
 from twin.engine.table import table_format
-from twin.errors import TwinError
+from twin.errors import (
+    CALLABLE,
+    FLAG,
+    PATH,
+    TEXT,
+    TwinError,
+    accepts,
+    instance,
+    optional,
+    whole,
+)
 from twin.gcode.program import sweep_path_name
 from twin.io import check_output_dir
 from twin.loop.results import EdgeResult
-from twin.machine.machine import LinearModel
+from twin.machine.machine import MACHINE_OR_PARAMS, MODEL, LinearModel
 from twin.recording.core import check_recording_enabled
 from twin.sweep.report import summary_text
 from twin.sweep.run import check_files, run_sweep, sweep_outputs
@@ -138,6 +148,9 @@ class SweepOutcome(EdgeResult):
                          + ([f"{self.failed} points failed (see the error column)"] if self.failed else []))
 
 
+@accepts(spec=instance(SweepSpec, what="a twin.sweep.SweepSpec (twin.sweep.spec_from_sources(path) makes one)"),
+         params=MACHINE_OR_PARAMS, out=optional(PATH), model=MODEL, plots=FLAG, rrd=optional(PATH | FLAG), workers=optional(whole(0)),
+         scheduler=optional(TEXT), force=FLAG, notify=optional(CALLABLE))
 def friction_sweep(spec: SweepSpec, params, out: str | Path | None = None, *, model=None, plots: bool = True,
                    rrd: str | Path | bool | None = True, workers: int | None = None, scheduler: str | None = None,
                    force: bool = False, progress: Progress | None = None,
