@@ -147,10 +147,10 @@ def test_twin_run_json_works_for_every_controller(run_cli, controller):
         (["--size-mm", "0"], r"size must be a positive finite number of mm; got 0.0"),
         (["--size-mm", "-5"], r"size must be a positive finite number of mm; got -5.0"),
         (["--feed-mm-s", "0"], r"feed must be a positive finite number of mm/s; got 0.0"),
-        (["--feed-mm-s", "nan"], r"feed must be a positive finite number of mm/s; got nan"),
+        (["--feed-mm-s", "nan"], r"argument --feed-mm-s: 'nan' is not finite"),
         (["--size-mm", "200"], r"circle of radius 200 mm from \(0, 0\) mm leaves the X travel \[-150, 150\] mm"),
         (["--path", "square", "--size-mm", "120"], r"leaves the Y travel \[-100, 100\] mm"),
-        (["--size-mm", "ten"], r"argument --size-mm: invalid float value: 'ten'"),
+        (["--size-mm", "ten"], r"argument --size-mm: 'ten' is not a number"),
     ],
     ids=["controller", "path", "zero-size", "negative-size", "zero-feed", "nan-feed", "circle-travel", "square-travel", "not-a-number"],
 )

@@ -538,7 +538,7 @@ def test_cli_data_in_counts(capsys):
     [
         (["identify", "--data", "missing.csv"], "twin: error: data file 'missing.csv' not found; expected a CSV file"),
         (["identify", "--data", str(LOG)], "gives the angles in encoder counts; expected the counts per rev"),
-        (["identify", "--data", str(LOG), "--counts-per-rev", "4k"], "--counts-per-rev takes one positive whole number or two"),
+        (["identify", "--data", str(LOG), "--counts-per-rev", "4k"], "--counts-per-rev: item 1 of '4k': '4k' is not a whole number"),
         (["identify", "--data", str(LOG), "--kind", "prbs"], "--kind and --duration-s describe a twin experiment"),
         (["identify", "--duration-s", "-1"], "--duration-s must be a positive number of seconds; got -1.0"),
         (["identify", "--counts-per-rev", "4000"], "--validation-data and --counts-per-rev apply to --data only"),

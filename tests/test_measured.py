@@ -428,7 +428,7 @@ def test_the_replay_needs_the_logged_command(lab):
     with pytest.raises(DataError, match=r"log 'bare' has no command \(u_x_V\); target replay replays the logged "
                                         r"command: expected logs that carry it, or target tracking"):
         calibrate(twin.Machine(lab["params"]), lab["controller"], bare, ["x.coulomb_n"], target="replay")
-    with pytest.raises(TwinError, match=r"target must be one of tracking, replay, both; got 'speed'"):
+    with pytest.raises(TwinError, match=r"target= got 'speed'; expected one of 'tracking', 'replay', 'both'"):
         calibrate(twin.Machine(lab["params"]), lab["controller"], log, ["x.coulomb_n"], target="speed")
 
 

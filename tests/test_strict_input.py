@@ -253,7 +253,7 @@ API_MISUSE = [
     ("identify", lambda: twin.identify(P), "machine"),
     ("identify", lambda: twin.identify(M, seed=2**63), "seed"),
     ("identify", lambda: twin.identify(M, kind="chirp"), "kind"),
-    ("identify", lambda: twin.identify(M, duration_s=-1), "duration_s"),
+    ("identify", lambda: twin.identify(M, duration_s="10"), "duration_s"),
     ("design", lambda: twin.design(M), "model"),
     ("design", lambda: twin.design(None, machine=P), "machine"),
     ("design", lambda: twin.design(None, poles="-1,-2,-3,-4"), "poles"),

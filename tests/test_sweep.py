@@ -563,8 +563,8 @@ def test_the_library_call_is_what_the_cli_prints(run_cli, tmp_path):
 
 @pytest.mark.parametrize("argv, message", [
     (["--controller", "pid"], r"unknown controller 'pid' in the sweep; expected one of"),
-    (["--coulomb-n", "1,a"], r"argument --coulomb-n: expected comma-separated numbers; got '1,a'"),
-    (["--coulomb-n", ""], r"argument --coulomb-n: expected comma-separated finite numbers; got ''"),
+    (["--coulomb-n", "1,a"], r"argument --coulomb-n: item 2 of '1,a': 'a' is not a number"),
+    (["--coulomb-n", ""], r"argument --coulomb-n: expected a comma-separated list; got ''"),
     (["--coulomb-n=-1,2"], r"friction.coulomb_n must be non-negative numbers of N; got -1.0"),
     (["--coulomb-n", "1", "--x-coulomb-n", "2"], r"'coulomb_n' is set for both axes and for X alone"),
     (["--friction-comp", "sometimes"], r"friction_comp must be off/on"),

@@ -96,7 +96,7 @@ def _square(v: Any) -> bool:
 # ------------------------------------------------------------------ model and design
 
 
-@accepts(machine=MACHINE, seed=SEED, kind=choice(*EXCITATION_KINDS), duration_s=number(positive=True, unit="s"))
+@accepts(machine=MACHINE, seed=SEED, kind=choice(*EXCITATION_KINDS), duration_s=number(unit="s"))
 def identify(machine: Machine, *, seed: int = 0, kind: str = "prbs", duration_s: float = 10.0):
     """Identify the coupled model on the twin (excitation, least squares and output error, fresh validation).
 

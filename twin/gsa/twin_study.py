@@ -167,7 +167,7 @@ def check_executor(workers: int | None, scheduler: str | None) -> None:
 
 
 @accepts(machine=MACHINE_OR_PARAMS, study=instance(Study, what="a twin.Study (twin.gsa.study_from_sources(path) makes "
-         "one)"), out=optional(PATH), model=MODEL, plots=FLAG, rrd=optional(PATH | FLAG), workers=optional(whole(0)),
+         "one)"), out=optional(PATH), model=MODEL, plots=FLAG, rrd=optional(PATH | FLAG), workers=optional(whole()),
          scheduler=optional(TEXT), force=FLAG, notify=optional(CALLABLE))
 def sensitivity(machine, study, out: str | Path | None = None, *, model=None, plots: bool = True,
                 rrd: str | Path | bool | None = None, prepared: PreparedStudy | None = None, **kw):

@@ -369,7 +369,7 @@ _WINDOW = optional(sequence(number(unit="s"), n=2, what="a window (T0, T1) in s"
 
 
 @accepts(machine=MACHINE, controller=CONTROLLER | sequence(CONTROLLER), log=_LOG | sequence(_LOG),
-         free=sequence(TEXT, unique=True, what="a sequence of parameter keys such as ('x.coulomb_n',), each once"),
+         free=sequence(TEXT, nonempty=False, what="a sequence of parameter keys such as ('x.coulomb_n',)"),
          fit_window_s=_WINDOW, validate_window_s=_WINDOW, validate_logs=sequence(_LOG | _LOG_PAIR, nonempty=False),
          global_search=FLAG, seed=SEED, workers=optional(whole(1)), max_evaluations=whole(2, 100000),
          progress=optional(CALLABLE), target=choice(*TARGETS))

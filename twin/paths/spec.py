@@ -88,8 +88,8 @@ def step(size_mm: float, **options: Any) -> PathSpec:
     return PathSpec("step", size_mm, options=tuple(sorted(options.items())))
 
 
-@accepts(kind=Kind("a path kind (str)", lambda v: isinstance(v, str)), size_mm=number(nonzero=True, unit="mm"), feed_mm_s=_FEED,
-         accel_mm_s2=_ACCEL)
+@accepts(kind=Kind("a path kind (str)", lambda v: isinstance(v, str)), size_mm=number(unit="mm"), feed_mm_s=number(unit="mm/s"),
+         accel_mm_s2=number(unit="mm/s^2"))  # the signs by kind: build_path
 def path_spec(kind: str, size_mm: float, feed_mm_s: float = DEFAULT_FEED_MM_S,
               accel_mm_s2: float = DEFAULT_ACCEL_MM_S2) -> PathSpec:
     """A path by kind name (the CLI's ``--path``), checked."""

@@ -149,7 +149,7 @@ class SweepOutcome(EdgeResult):
 
 
 @accepts(spec=instance(SweepSpec, what="a twin.sweep.SweepSpec (twin.sweep.spec_from_sources(path) makes one)"),
-         params=MACHINE_OR_PARAMS, out=optional(PATH), model=MODEL, plots=FLAG, rrd=optional(PATH | FLAG), workers=optional(whole(0)),
+         params=MACHINE_OR_PARAMS, out=optional(PATH), model=MODEL, plots=FLAG, rrd=optional(PATH | FLAG), workers=optional(whole()),
          scheduler=optional(TEXT), force=FLAG, notify=optional(CALLABLE))
 def friction_sweep(spec: SweepSpec, params, out: str | Path | None = None, *, model=None, plots: bool = True,
                    rrd: str | Path | bool | None = True, workers: int | None = None, scheduler: str | None = None,
