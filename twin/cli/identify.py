@@ -11,7 +11,14 @@ from twin.cli.compare import read_logs
 from twin.errors import TwinError, arg
 from twin.identification import identify_log
 from twin.identification.axis import identify_axis
-from twin.io import Planned, check_distinct, check_output_path, parse_number, split_list, write_json_atomic
+from twin.io import (
+    Planned,
+    check_distinct,
+    check_output_path,
+    parse_number,
+    split_list,
+    write_json_atomic,
+)
 
 
 def _counts(text: str | None) -> int | list[int] | None:
