@@ -159,7 +159,7 @@ def test_a_machine_that_diverges_in_mujoco_is_one_line_with_time_and_state_and_n
     assert m, line
     t0, t1 = float(m.group(1)), float(m.group(2))
     assert 0.0 < t1 - t0 <= 1e-3 + 1e-12 and t0 > 0.0  # within one servo tick (the bristles step per physics step)
-    k = re.search(rf"last good state at t = (\S+) s: " + STATE + r", command = \(", line)
+    k = re.search(r"last good state at t = (\S+) s: " + STATE + r", command = \(", line)
     assert k and float(k.group(1)) <= t0 < float(k.group(1)) + 1e-3, line  # the tick it diverged in
     assert "unstable" not in line  # the design is stable on the twin's first-order model: the physics diverged
     assert sorted(tmp_path.iterdir()) == before

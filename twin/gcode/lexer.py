@@ -17,6 +17,7 @@ import math
 import re
 
 from twin.errors import GcodeError
+from twin.io import DECIMAL
 
 _FUNCTIONS = {
     "ABS": abs, "ACOS": lambda v: math.degrees(math.acos(v)), "ASIN": lambda v: math.degrees(math.asin(v)),
@@ -27,7 +28,7 @@ _FUNCTIONS = {
 MAX_NESTING = 64
 """Deepest nesting of one expression: ``[``, a function's argument and a unary sign each add a level."""
 
-_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)")
+_NUMBER = re.compile(DECIMAL)  # the one grammar of twin.io (ASCII digits only: regex \d also takes "１２")
 
 
 class LineCursor:

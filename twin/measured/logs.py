@@ -34,13 +34,14 @@ from typing import Mapping
 
 import numpy as np
 
-from twin.errors import DataError, arg
+from twin.errors import FLAG, PATH, DataError, Kind, accepts, arg, optional
 from twin.io import (
     MAX_SAMPLE_PERIOD_S,
     MIN_SAMPLE_PERIOD_S,
     atomic_path,
     check_output_path,
     read_csv,
+    split_list,
 )
 from twin.measured.matfile import read_mat_columns
 from twin.paths import logged_reference
@@ -308,6 +309,10 @@ def _read_mat(path: Path, columns: Mapping[str, str] | None, measured: bool) -> 
     return _build(values, lines, f"log {str(path)!r}", str(path), measured)
 
 
+@accepts(path=PATH, columns=optional(Kind("a mapping of log names to column names (str to str)",
+                                           lambda v: isinstance(v, Mapping) and all(isinstance(k, str) and isinstance(c, str)
+                                                                                    for k, c in v.items()))),
+         measured=FLAG)
 def read_log(path: str | Path, *, columns: Mapping[str, str] | None = None, measured: bool = True) -> MeasuredLog:
     """Read a closed-loop log (CSV, or ``.mat`` by its suffix) into a :class:`MeasuredLog`.
 
@@ -372,12 +377,15 @@ def parse_columns(text: str | None) -> dict[str, str] | None:
         return None
     out: dict[str, str] = {}
     known = (LOG_TIME, *LOG_REFERENCE, *LOG_MEASURED, *LOG_COMMANDS)
-    for item in [p for p in text.split(",") if p.strip()]:
+    for item in split_list(text, where=arg("columns"), error=DataError):
         key, sep, value = item.partition("=")
         key = key.strip().lower()
         if not sep or not value.strip():
             raise DataError(f"{arg('columns')} takes NAME=COLUMN pairs separated by commas; got {item!r}")
         if key not in known:
             raise DataError(f"{arg('columns')} names {key!r}; expected some of {', '.join(known)}")
+        if key in out:
+            raise DataError(f"{arg('columns')} maps {key} twice ({out[key]!r} and {value.strip()!r}); expected each "
+                            f"once")
         out[key] = value.strip()
     return out
