@@ -247,7 +247,8 @@ CASES = [
     ("csv-step-1e-200", ["identify", "--data", "step_1e-200.csv", "--counts-per-rev", "4000"],
      r"data file 'step_1e-200\.csv' has a sample period of 1\.0\d*e-200 s; expected one from 1e-06 s to 1 s"),
     ("csv-step-1e290", ["identify", "--data", "step_1e290.csv", "--counts-per-rev", "4000"],
-     r"data file 'step_1e290\.csv' has a sample period of 1\.0\d*e\+290 s; expected one from 1e-06 s to 1 s"),
+     r"line 3 of data file 'step_1e290\.csv', column 'time_s' is 1e\+290 s; expected a time stamp of magnitude at "
+     r"most 1e\+10 s"),
     ("exp-huge-feed", ["sweep", "--config", "exp_huge_feed.toml"], r"feed must be at most 1e\+06 mm/s; got 1e\+300 mm/s"),
     ("flag-huge-feed-square", ["run", "--path", "square", "--feed-mm-s", "1e300"],
      r"feed must be at most 1e\+06 mm/s; got 1e\+300 mm/s"),

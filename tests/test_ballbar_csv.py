@@ -96,7 +96,7 @@ def test_time_must_increase(tmp_path):
     path = tmp_path / "t.csv"
     times = [*np.arange(40) * 0.1, 3.9]
     path.write_text("direction,time_s,radial_um\n" + "".join(f"ccw,{t:.1f},0\n" for t in times))
-    with pytest.raises(TraceError, match=r"time_s of the ccw trace does not increase at its sample 41"):
+    with pytest.raises(TraceError, match=r"time must increase: line 42 of ballbar trace .*t\.csv. has time_s = 3\.9 after 3\.9"):
         read_trace_csv(path, radius_m=R, feed_m_s=0.02)
 
 

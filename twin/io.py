@@ -678,8 +678,8 @@ class CsvTable:
         j = self.header.index(column)
         return [row[j].strip() for row in self.rows]
 
-    def numbers(self, column: str, *, error: type[TwinError], bound: float | None = None, unit: str = "") -> np.ndarray:
-        """A column as finite numbers; the first field that is not one (or beyond ``±bound``) refused by its line."""
+    def numbers(self, column: str, *, error: type[TwinError]) -> np.ndarray:
+        """A column as finite numbers; the first field that is not one refused by its line."""
         fields = self.text(column)
         for k, f in enumerate(fields):
             if not _NUMERAL.fullmatch(f):
@@ -687,29 +687,101 @@ class CsvTable:
                     raise error(f"{self.where(k, column)} is {f!r}; expected finite numbers")
                 raise error(f"{self.where(k, column)}: {brief(f)} is not a number")
         values = np.array(fields, dtype=float) if fields else np.empty(0)
-        bad = np.flatnonzero(~np.isfinite(values) | (np.abs(values) > (math.inf if bound is None else bound)))
-        if bad.size:
-            k = int(bad[0])
-            raise error(f"{self.where(k, column)} is {fields[k]}{' ' + unit if unit else ''}; expected "
-                        + ("finite numbers" if not math.isfinite(values[k]) else f"a magnitude of at most {bound:g} {unit}"))
+        check_values(values, Quantity("number", "", math.inf), lambda k: self.where(k, column), error=error)
         return values
 
-    def sample_period(self, t_s: np.ndarray, *, error: type[TwinError], column: str = "time_s") -> float:
-        """The period of a time column, s: increasing, steps within 1 % of the median, within the documented range."""
-        dt = np.diff(t_s)
-        if dt.size and np.any(dt <= 0):
-            k = int(np.argmax(dt <= 0))
-            raise error(f"time must increase: {self.where(k + 1)} has {column} = {float(t_s[k + 1])!r} after "
-                        f"{float(t_s[k])!r}")
-        T = float(np.median(dt)) if dt.size else math.nan
-        if dt.size and np.max(np.abs(dt - T)) > 0.01 * T:
-            k = int(np.argmax(np.abs(dt - T) > 0.01 * T))
-            raise error(f"time steps must be constant (within 1 %): {self.where(k + 1)} follows a step of "
-                        f"{float(dt[k])!r} s against the median {T!r} s")
-        if not MIN_SAMPLE_PERIOD_S <= T <= MAX_SAMPLE_PERIOD_S:
-            raise error(f"{self.name} has a sample period of {T!r} s; expected one from {MIN_SAMPLE_PERIOD_S:g} s to "
-                        f"{MAX_SAMPLE_PERIOD_S:g} s (a servo or logging rate; {column} is in seconds)")
-        return T
+    def values(self, column: str, quantity: "Quantity", *, error: type[TwinError] | None = None) -> np.ndarray:
+        """A column as finite numbers of ``quantity``'s magnitude (:func:`check_values`), refused by line and column."""
+        error = error or self.error
+        values = self.numbers(column, error=error)
+        check_values(values, quantity, lambda k: self.where(k, column), error=error)
+        return values
+
+    def sample_period(self, t_s: np.ndarray, *, error: type[TwinError], column: str = "time_s",
+                      rows: np.ndarray | None = None, uniform: bool = True) -> float:
+        """The period of a time column, s (:func:`check_sample_period`); ``rows`` its rows of the table (default all)."""
+        k_of = np.arange(len(t_s)) if rows is None else np.asarray(rows)
+        return check_sample_period(t_s, lambda k: self.where(int(k_of[k])), self.name, error=error, column=column,
+                                   uniform=uniform)
+
+
+# ------------------------------------------------------------------ what a table's numbers may be
+
+
+@dataclass(frozen=True)
+class Quantity:
+    """What a column of a table holds: its unit and the largest magnitude a table of that kind can have.
+
+    Attributes
+    ----------
+    what : str
+        The quantity, for messages ("position").
+    unit : str
+        The column's unit as the file holds it ("mm").
+    bound : float
+        The largest magnitude accepted, in ``unit``.
+    why : str
+        Why that bound, for messages ("10 m, beyond any machine's travel").
+    """
+
+    what: str
+    unit: str
+    bound: float
+    why: str = ""
+
+
+TIME_S = Quantity("time stamp", "s", 1e10, "about 300 years of a clock in seconds")
+POSITION_MM = Quantity("position", "mm", 1e4, "10 m, beyond the travel of any machine the twin models")
+COMMAND_V = Quantity("command", "V", 1e3, "a drive's command; analogue commands are within +-10 V")
+MOTOR_ANGLE_RAD = Quantity("motor angle", "rad", 1e6, "10 m of travel on the finest lead (0.1 mm)")
+ANGLE_DEG = Quantity("angle", "deg", 1e5, "about 280 turns of a ballbar test")
+"""The quantities of the tables the product reads (closed-loop logs, identification data, ballbar traces):
+one bound each, so that a typo (``1e300``, a column in another unit) is refused by its line, not computed with."""
+
+
+def check_values(values: np.ndarray, quantity: Quantity, where, *, error: type[TwinError] = TwinError) -> None:
+    """Refuse the first value that is not finite or beyond ``quantity.bound``, naming it by ``where(k)`` (its line).
+
+    check_values(x_mm, POSITION_MM, lambda k: f"line {lines[k]} of log 'a.csv', column 'x_mm'", error=DataError)
+    """
+    values = np.asarray(values, dtype=float)
+    with np.errstate(invalid="ignore"):  # NaN compares False; it is named below
+        bad = np.flatnonzero(~np.isfinite(values) | (np.abs(values) > quantity.bound))
+    if not bad.size:
+        return
+    k = int(bad[0])
+    v = float(values[k])
+    unit = f" {quantity.unit}" if quantity.unit else ""
+    if not math.isfinite(v):
+        raise error(f"{where(k)} is {v!r}; expected finite numbers")
+    why = f" ({quantity.why})" if quantity.why else ""
+    raise error(f"{where(k)} is {v:g}{unit}; expected a {quantity.what} of magnitude at most {quantity.bound:g}{unit}"
+                f"{why}")
+
+
+def check_sample_period(t_s: np.ndarray, where, name: str, *, error: type[TwinError] = TwinError,
+                        column: str = "time_s", uniform: bool = True) -> float:
+    """The period of a time column, s: strictly increasing, steps within 1 % of the median (``uniform``), the median
+    within the documented range (:data:`MIN_SAMPLE_PERIOD_S` to :data:`MAX_SAMPLE_PERIOD_S`).
+
+    ``where(k)`` names row ``k`` (``line N of log 'a.csv'``); ``name`` the table. Returns the median step.
+    """
+    t_s = np.asarray(t_s, dtype=float)
+    check_values(t_s, TIME_S, lambda k: f"{where(k)}, column {column!r}", error=error)
+    dt = np.diff(t_s)
+    if dt.size and np.any(dt <= 0):
+        k = int(np.argmax(dt <= 0))
+        raise error(f"time must increase: {where(k + 1)} has {column} = {float(t_s[k + 1])!r} after "
+                    f"{float(t_s[k])!r}")
+    T = float(np.median(dt)) if dt.size else math.nan
+    if uniform and dt.size and np.max(np.abs(dt - T)) > 0.01 * T:
+        k = int(np.argmax(np.abs(dt - T) > 0.01 * T))
+        raise error(f"time steps must be constant (within 1 %): {where(k + 1)} follows a step of "
+                    f"{float(dt[k])!r} s against the median {T!r} s")
+    if not MIN_SAMPLE_PERIOD_S <= T <= MAX_SAMPLE_PERIOD_S:
+        raise error(f"{name} has a sample period of {T!r} s; expected one from {MIN_SAMPLE_PERIOD_S:g} s to "
+                    f"{MAX_SAMPLE_PERIOD_S:g} s (a servo or logging rate; {column} is in seconds)")
+    return T
 
 
 def read_csv(path: str | Path, *, what: str, expected: str, error: type[TwinError] = TwinError) -> CsvTable:

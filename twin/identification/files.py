@@ -18,8 +18,8 @@ import numpy as np
 from twin.errors import DataError
 from twin.identification.estimation import MIN_SAMPLES
 from twin.identification.excitation import Experiment
+from twin.io import COMMAND_V, MOTOR_ANGLE_RAD, TIME_S, Quantity, write_text_atomic
 from twin.io import read_csv as read_csv_table
-from twin.io import write_text_atomic
 
 # CSV columns (docs/identification.md).
 CSV_TIME = "time_s"
@@ -89,7 +89,14 @@ def read_csv(path: str | Path, counts_per_rev: int | Sequence[int] | None = None
     if angles is CSV_ANGLES_COUNTS and cpr is None:
         raise DataError(f"{name} gives the angles in encoder counts; expected the counts per rev (--counts-per-rev, "
                         f"or counts_per_rev=) to convert them to rad")
-    values = np.column_stack([table.numbers(c, error=DataError) for c in wanted]) if table.rows else np.empty((0, 5))
+    quantities = [TIME_S, COMMAND_V, COMMAND_V]
+    if angles is CSV_ANGLES_COUNTS:  # the motor angle's bound in each axis' counts
+        quantities += [Quantity("motor angle", "counts", MOTOR_ANGLE_RAD.bound * c / (2.0 * math.pi), MOTOR_ANGLE_RAD.why)
+                       for c in cpr]
+    else:
+        quantities += [MOTOR_ANGLE_RAD, MOTOR_ANGLE_RAD]
+    values = (np.column_stack([table.values(c, q, error=DataError) for c, q in zip(wanted, quantities)])
+              if table.rows else np.empty((0, 5)))
     n = values.shape[0]
     if n < MIN_SAMPLES:
         raise DataError(f"{name} has {n} rows; at least {MIN_SAMPLES} samples are needed to identify the model")

@@ -34,7 +34,15 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from twin.errors import DataError, arg
-from twin.io import read_csv, write_text_atomic
+from twin.io import (
+    ANGLE_DEG,
+    TIME_S,
+    Quantity,
+    check_sample_period,
+    check_values,
+    read_csv,
+    write_text_atomic,
+)
 
 DIRECTIONS = ("ccw", "cw")
 SIGN = {"ccw": 1.0, "cw": -1.0}
@@ -229,24 +237,41 @@ def _columns(table) -> tuple[bool, list[str]]:
     return has_xy, [h for h in ("angle_deg", "time_s", "radial_um", "x_mm", "y_mm") if table.has(h)]
 
 
+def _radial(radius_m: float) -> Quantity:
+    return Quantity("radial deviation", "um", radius_m * 1e6, "the bar's length")
+
+
+def _quantities(radius_m: float, c: np.ndarray) -> dict[str, Quantity]:
+    """What each column of a trace may hold: radial deviations within the bar's length, positions within two
+    lengths of the pivot, angles and times as every table's (1e300 is a typo, not a measurement)."""
+    reach = [Quantity("position", "mm", (2.0 * radius_m + abs(float(v))) * 1e3, "two bar lengths from the pivot")
+             for v in c]
+    return {"angle_deg": ANGLE_DEG, "time_s": TIME_S, "radial_um": _radial(radius_m), "x_mm": reach[0], "y_mm": reach[1]}
+
+
 def _direction_trace(name: str, d: str, cols: dict[str, np.ndarray], has_xy: bool, radius_m: float, c: np.ndarray,
-                     feed_m_s: float | None, start_angle_rad: float) -> tuple[DirectionTrace, float | None]:
-    """One direction's trace from its columns, and the feed its time column measures (None without one)."""
+                     feed_m_s: float | None, start_angle_rad: float, where=None) -> tuple[DirectionTrace, float | None]:
+    """One direction's trace from its columns, and the feed its time column measures (None without one).
+
+    ``where(k)`` names the direction's sample ``k`` in a message (its line of the file)."""
+    where = where or (lambda k: f"sample {k + 1} of the {d} trace of {name}")
     n = cols[next(iter(cols))].size
     if n == 0:
         raise TraceError(f"{name}: no {d} rows; expected both directions (ccw and cw)")
     if n < MIN_SAMPLES:
         raise TraceError(f"{name}: the {d} trace has {n} samples; expected at least {MIN_SAMPLES} over a full turn")
     t = cols.get("time_s")
-    if t is not None and np.any(np.diff(t) <= 0.0):
-        k = int(np.flatnonzero(np.diff(t) <= 0.0)[0])
-        raise TraceError(f"{name}: time_s of the {d} trace does not increase at its sample {k + 2}")
+    if t is not None:  # increasing, at a sampling rate the documented range allows (not necessarily uniform)
+        check_sample_period(t, where, f"{name}: the {d} trace", error=TraceError, uniform=False)
     xy = None
     if has_xy:
         xy = np.column_stack([cols["x_mm"], cols["y_mm"]]) * 1e-3
         p = xy - c
         theta = np.unwrap(np.arctan2(p[:, 1], p[:, 0]))
         radial = np.hypot(p[:, 0], p[:, 1]) - radius_m
+        # The positions' distance from the pivot is the bar's: its deviation cannot exceed the bar's length.
+        check_values(radial * 1e6, _radial(radius_m), lambda k: f"{where(k)}, columns 'x_mm', 'y_mm' (the radial "
+                     f"deviation they give)", error=TraceError)
     else:
         radial = cols["radial_um"] * 1e-6
         if "angle_deg" in cols:
@@ -308,15 +333,14 @@ def read_trace_csv(path: str | Path, *, radius_m: float, center_xy_m: Sequence[f
     for k, d in enumerate(directions):
         if d not in DIRECTIONS:
             raise TraceError(f"{table.where(k)}: direction {table.text('direction')[k]!r}; expected ccw or cw")
-    # Radial deviations within the bar's length, positions within a few lengths of the pivot (1e300 is a typo).
-    bounds = {"radial_um": radius_m * 1e6, "x_mm": 10 * radius_m * 1e3 + abs(c[0]) * 1e3,
-              "y_mm": 10 * radius_m * 1e3 + abs(c[1]) * 1e3}
-    values = {h: table.numbers(h, error=TraceError, bound=bounds.get(h), unit=h.rpartition("_")[2]) for h in numeric}
+    values = {h: table.values(h, q, error=TraceError) for h, q in _quantities(float(radius_m), c).items() if h in numeric}
     rows = np.array(directions)
     traces, feeds = {}, []
     for d in DIRECTIONS:
-        cols = {h: v[rows == d] for h, v in values.items()}
-        traces[d], f = _direction_trace(table.name, d, cols, has_xy, float(radius_m), c, feed_m_s, start_angle_rad)
+        idx = np.flatnonzero(rows == d)
+        cols = {h: v[idx] for h, v in values.items()}
+        traces[d], f = _direction_trace(table.name, d, cols, has_xy, float(radius_m), c, feed_m_s, start_angle_rad,
+                                        where=lambda k, idx=idx: table.where(int(idx[k])))
         if f is not None:
             feeds.append(f)
     feed = feed_m_s if feed_m_s is not None else (float(np.mean(feeds)) if feeds else None)

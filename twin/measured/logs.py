@@ -36,10 +36,13 @@ import numpy as np
 
 from twin.errors import DataError, arg
 from twin.io import (
-    MAX_SAMPLE_PERIOD_S,
-    MIN_SAMPLE_PERIOD_S,
+    COMMAND_V,
+    POSITION_MM,
+    TIME_S,
     atomic_path,
     check_output_path,
+    check_sample_period,
+    check_values,
     read_csv,
 )
 from twin.measured.matfile import read_mat_columns
@@ -56,7 +59,9 @@ LOG_MEASURED = ("x_mm", "y_mm")
 LOG_COMMANDS = ("u_x_v", "u_y_v")
 MIN_LOG_ROWS = 10
 """Fewest rows of a log (or reference file)."""
-_UNIFORM = 0.01  # a time step may differ from the median by 1 % (as identification's CSV reader)
+LOG_QUANTITIES = {LOG_TIME: TIME_S, **{c: POSITION_MM for c in (*LOG_REFERENCE, *LOG_MEASURED)},
+                  **{c: COMMAND_V for c in LOG_COMMANDS}}
+"""What each column of a log may hold (:func:`twin.io.check_values`), whatever the file's format."""
 
 
 def _readonly(a: np.ndarray | None) -> np.ndarray | None:
@@ -229,8 +234,12 @@ def _nominal_period(t: np.ndarray) -> tuple[np.ndarray, str | None]:
 
 
 def _build(values: dict[str, np.ndarray], lines: np.ndarray, name: str, source: str, measured: bool,
-           check_time=None) -> MeasuredLog:
+           where, time_column: str = LOG_TIME) -> MeasuredLog:
+    """The log from its columns, each checked (:data:`LOG_QUANTITIES`, the sampling); ``where(line, column)``
+    names a field in a message (``line 7 of log 'a.csv', column 'x_mm'``; a column None names the row)."""
     lines = np.asarray(lines)
+    for c, v in values.items():
+        check_values(v, LOG_QUANTITIES[c], lambda k, c=c: where(lines[k], c), error=DataError)
     t = values[LOG_TIME]
     notes = []
     if t.size > 2 and t[1] == t[0]:  # a capture's first two samples share t = 0: the first is dropped
@@ -240,10 +249,7 @@ def _build(values: dict[str, np.ndarray], lines: np.ndarray, name: str, source: 
     n = t.size
     if n < MIN_LOG_ROWS:
         raise DataError(f"{name} has {n} rows; expected at least {MIN_LOG_ROWS}")
-    if check_time is not None:
-        check_time(t)
-    else:
-        _check_time(t, lines, name)
+    check_sample_period(t, lambda k: where(lines[k], None), name, error=DataError, column=time_column)
     t, note = _nominal_period(t)
     if note:
         notes.append(note)
@@ -264,24 +270,6 @@ def _build(values: dict[str, np.ndarray], lines: np.ndarray, name: str, source: 
                        time_origin_s=float(t[0]), axes=axes, notes=tuple(notes))
 
 
-def _check_time(t: np.ndarray, lines: np.ndarray, name: str) -> None:
-    dt = np.diff(t)
-    bad = np.flatnonzero(dt <= 0.0)
-    if bad.size:
-        k = int(bad[0])
-        raise DataError(f"time must increase: line {lines[k + 1]} of {name} has {LOG_TIME} = {float(t[k + 1])!r} "
-                        f"after {float(t[k])!r}")
-    med = float(np.median(dt))
-    off = np.flatnonzero(np.abs(dt - med) > _UNIFORM * med)
-    if off.size:
-        k = int(off[0])
-        raise DataError(f"time steps must be constant (within 1 %): line {lines[k + 1]} of {name} follows a step of "
-                        f"{float(dt[k])!r} s against the median {med!r} s")
-    if not MIN_SAMPLE_PERIOD_S <= med <= MAX_SAMPLE_PERIOD_S:
-        raise DataError(f"{name} has a sample period of {med!r} s; expected one from {MIN_SAMPLE_PERIOD_S:g} s to "
-                        f"{MAX_SAMPLE_PERIOD_S:g} s (a servo or logging rate; {LOG_TIME} is in seconds)")
-
-
 def _read_csv(path: Path, columns: Mapping[str, str] | None, measured: bool) -> MeasuredLog:
     table = read_csv(path, what="log", expected="a CSV file", error=DataError)
     rename = {k.lower(): v.strip().lower() for k, v in (columns or {}).items()}
@@ -290,9 +278,11 @@ def _read_csv(path: Path, columns: Mapping[str, str] | None, measured: bool) -> 
     table.require([rename.get(c, c) for c in required], f"the columns {', '.join(required)}"
                   f"{' and optionally ' + ', '.join(LOG_COMMANDS) if measured else ''}", error=DataError)
     values = {c: table.numbers(rename.get(c, c), error=DataError) for c in (*required, *optional)}
-    column = rename.get(LOG_TIME, LOG_TIME)
-    return _build(values, table.lines, table.name, str(path), measured,
-                  lambda t: table.sample_period(t, error=DataError, column=column))
+
+    def where(line, c):
+        return f"line {line} of {table.name}" + ("" if c is None else f", column {rename.get(c, c)!r}")
+
+    return _build(values, table.lines, table.name, str(path), measured, where, rename.get(LOG_TIME, LOG_TIME))
 
 
 def _read_mat(path: Path, columns: Mapping[str, str] | None, measured: bool) -> MeasuredLog:
@@ -305,7 +295,12 @@ def _read_mat(path: Path, columns: Mapping[str, str] | None, measured: bool) -> 
         if c not in values:
             raise DataError(f"log {str(path)!r} has {', '.join(sorted(values))} but no {c}; expected it too (a log "
                             f"of two axes names both), or a column map ({arg('columns')} {c}=...)")
-    return _build(values, lines, f"log {str(path)!r}", str(path), measured)
+    name = f"log {str(path)!r}"
+
+    def where(sample, c):
+        return f"sample {sample} of {name}" + ("" if c is None else f", {c}")
+
+    return _build(values, lines, name, str(path), measured, where)
 
 
 def read_log(path: str | Path, *, columns: Mapping[str, str] | None = None, measured: bool = True) -> MeasuredLog:
