@@ -149,15 +149,17 @@ class BallbarTrace:
         return (self.ccw, self.cw)
 
 
-def _check_coverage(name: str, direction: str, unwrapped: np.ndarray) -> None:
-    """Refuse a trace that does not run one full turn in its own sense without large gaps."""
+def _check_coverage(name: str, direction: str, unwrapped: np.ndarray, where=None) -> None:
+    """Refuse a trace that does not run one full turn in its own sense without large gaps (``where(k)`` names
+    sample ``k``'s line)."""
     if unwrapped.shape[0] < MIN_SAMPLES:
         raise TraceError(f"{name}: the {direction} trace has {unwrapped.shape[0]} samples; "
                          f"expected at least {MIN_SAMPLES} over a full turn")
     step = np.diff(unwrapped) * SIGN[direction]
     if np.any(step < -1e-9):
         k = int(np.flatnonzero(step < -1e-9)[0])
-        raise TraceError(f"{name}: the {direction} trace turns backwards at sample {k + 2}; "
+        at = f" ({where(k + 1)})" if where is not None else ""
+        raise TraceError(f"{name}: the {direction} trace turns backwards at sample {k + 2}{at}; "
                          f"expected the angle to advance {'counter-clockwise' if direction == 'ccw' else 'clockwise'}")
     span = math.degrees(abs(unwrapped[-1] - unwrapped[0]))
     gap = math.degrees(float(np.max(np.abs(np.diff(unwrapped))))) if unwrapped.shape[0] > 1 else 360.0
@@ -278,7 +280,7 @@ def _direction_trace(name: str, d: str, cols: dict[str, np.ndarray], has_xy: boo
             theta = np.unwrap(np.radians(cols["angle_deg"]))
         else:
             theta = start_angle_rad + SIGN[d] * (t - t[0]) * feed_m_s / radius_m
-    _check_coverage(name, d, theta)
+    _check_coverage(name, d, theta, where)
     feed = None
     if t is not None and (has_xy or "angle_deg" in cols):
         feed = abs(theta[-1] - theta[0]) * radius_m / (t[-1] - t[0])

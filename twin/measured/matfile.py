@@ -190,7 +190,8 @@ def read_mat_columns(path: str | Path, wanted: Sequence[str], *, columns: Mappin
 
     ``wanted`` must all be found (refused otherwise, naming what the file
     holds); ``optional`` are read where found. ``lines`` are 1-based sample
-    numbers (a .mat file has no lines).
+    numbers (a .mat file has no lines). The values are checked by the log's reader, as a CSV log's
+    (:data:`twin.measured.logs.LOG_QUANTITIES`).
     """
     path = Path(path)
     name = f"log {str(path)!r}"
@@ -222,7 +223,4 @@ def read_mat_columns(path: str | Path, wanted: Sequence[str], *, columns: Mappin
     for c, v in values.items():
         if v.size != n:
             raise DataError(f"{c} of {name} has {v.size} samples; expected {n} as time_s")
-        bad = np.flatnonzero(~np.isfinite(v))
-        if bad.size:
-            raise DataError(f"sample {bad[0] + 1} of {c} in {name} is {v[bad[0]]!r}; expected finite numbers")
     return values, np.arange(n) + 1
