@@ -173,7 +173,11 @@ def identify_axis(logs: Sequence[MeasuredLog], params, *, validation: Sequence[M
     res = y - X @ coef
     cov = np.linalg.pinv(X.T @ X) * float(res @ res) / max(1, X.shape[0] - 3)
     a1, b0, c = coef
-    T_M = -1.0 / a1 if a1 < 0 else math.inf
+    if not (a1 < 0.0 and b0 != 0.0):  # no drive to identify: K_M, T_M and the friction would divide by zero
+        why = "its command does not move it" if b0 == 0.0 else f"its speed does not decay (rate {a1:.3g} 1/s)"
+        raise DataError(f"the logs give axis {axis} no first-order drive to identify ({why}); expected logs in which "
+                        f"the logged command drives the axis")
+    T_M = -1.0 / a1
     K_M, f = b0 * T_M, -c / b0
     # Standard errors by the delta method: T_M = -1/a1, K_M = -b0/a1, f = -c/b0.
     g = np.array([[1 / a1**2, 0, 0], [b0 / a1**2, -1 / a1, 0], [0, c / b0**2, -1 / b0]])

@@ -357,17 +357,25 @@ def _noise_floors(model: Model, resid: np.ndarray, vals: dict, feed: float | Non
     return floors
 
 
+FLAT_TRACE_M = 1e-12
+"""A trace whose variance is below this RMS, m (1 pm, far below any ballbar's resolution), is a perfect circle:
+no group of terms explains any of it (every share 0)."""
+
+
 def _explained(model: Model, beta: np.ndarray, resid: np.ndarray) -> dict[str, float]:
     """Each group's share of the trace, and the residual's.
 
     A group's share is its part's variance over the sum of every part's and the residual's, so that the
-    shares are positive and add up to one even where signatures overlap a little.
+    shares are positive and add up to one even where signatures overlap a little; all 0 for a perfect circle
+    (:data:`FLAT_TRACE_M`).
     """
     idx = model.idx
     A = model.A
     var = {name: float(np.var(A[:, idx[name]] @ beta[idx[name]])) for name in GROUPS}
     var["residual"] = float(np.var(resid))
-    total = sum(var.values()) or 1.0
+    total = sum(var.values())
+    if total <= FLAT_TRACE_M ** 2:  # a perfect circle: its shares would be rounding noise, so it explains nothing
+        return {k: 0.0 for k in var}
     return {k: v / total for k, v in var.items()}
 
 

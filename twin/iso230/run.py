@@ -323,7 +323,8 @@ def summary_text(result: BallbarResult) -> str:
             f"Y {val(g['center_offset_um']['y'], '.2f', fl['center_offset_y_um'])} um; residual {g['residual_um']:.2f} um RMS",
         ]
         top = sorted(((k, v) for k, v in g["explained_fraction"].items()), key=lambda kv: -kv[1])[:3]
-        out.append("  explains most: " + ", ".join(f"{k.replace('_', ' ')} {v:.0%}" for k, v in top))
+        out.append("  explains most: " + (", ".join(f"{k.replace('_', ' ')} {v:.0%}" for k, v in top) if top[0][1] > 0
+                                          else "nothing (a perfect circle)"))
     if result.scale_zero_feed is not None:
         sx, sy = result.scale_zero_feed
         out += ["", f"scale at zero feed (from {len(result.tests)} feeds): X {sx * 1e6:.1f} ppm, Y {sy * 1e6:.1f} ppm"]
