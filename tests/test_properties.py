@@ -192,6 +192,26 @@ def param_mappings(draw):
 @given(data=param_mappings())
 @example(data={"x": {"K_M": 1.1125369292536007e-308}})  # found by a random search: a vanishing K_M overflows
 @example(data={"x": {"carriage_mass_kg": 2.64e156, "K_M": 2.64e156}})  # found in a fresh clone's run
+@example(data={"x": {"K_M": 5e-324}})  # found by hand: a K_M that rounds the torque per volt to 0 divided by zero
+# extreme but finite combinations: tiny masses against huge stiffness, huge leads, inertias, gains, frictions
+@example(data={"y": {"carriage_mass_kg": 1e-300, "nut_stiffness_n_m": 1e300}})
+@example(data={"y": {"carriage_mass_kg": 1e-300, "rigid_screw": True}})
+@example(data={"x": {"rotor_inertia_kg_m2": 1e-300, "screw_inertia_kg_m2": 0.0, "carriage_mass_kg": 1e-300}})
+@example(data={"x": {"lead_m": 0.1, "carriage_mass_kg": 1e300}})
+@example(data={"x": {"rotor_inertia_kg_m2": 1e300, "screw_inertia_kg_m2": 1e300}})
+@example(data={"x": {"equivalent_inertia_kg_m2": 1e300}})
+@example(data={"x": {"coulomb_n": 1e300, "K_M": 1e-300}})
+@example(data={"x": {"K_M": 1e300, "T_M": 1e-4}})
+@example(data={"x": {"T_M": 99999999.0, "K_M": 1e-300}})
+@example(data={"x": {"viscous_n_s_m": 1e300, "lead_m": 0.1}})
+@example(data={"x": {"K_M": 1e200}, "y": {"carriage_mass_kg": 1e200, "motor_mass_kg": 1e200}})
+@example(data={"x": {"peak_current_a": 1e300, "torque_constant_n_m_per_a": 1e300}})
+@example(data={"x": {"drive_mode": "velocity", "torque_constant_n_m_per_a": 1e300, "velocity_gain_a_s_per_rad": 1e300,
+                     "speed_scale_rad_s_per_v": 1.0, "peak_current_a": 1.0}})
+@example(data={"x": {"drive_mode": "voltage", "torque_constant_n_m_per_a": 1e-300, "winding_resistance_ohm": 1e300,
+                     "amplifier_gain_v_per_v": 1.0, "peak_current_a": 1.0}})
+@example(data={"x": {"drive_mode": "current", "torque_constant_n_m_per_a": 1e-300, "amplifier_gain_a_per_v": 1e-300,
+                     "motor_damping_n_m_s_per_rad": 1e-300, "peak_current_a": 1.0}})
 def test_the_parameter_parser_answers_anything_with_a_machine_or_one_params_error(data):
     try:
         p = params_from_dict(data)
@@ -200,10 +220,48 @@ def test_the_parameter_parser_answers_anything_with_a_machine_or_one_params_erro
         event("refused")
         return
     event("accepted")
-    # A machine it accepts is one the twin can derive (finite physics, no overflow).
+    # A machine it accepts is one the twin can derive (finite physics, no overflow, positive where physics says).
     d = p.derived()
     for ad in (d.x, d.y):
         assert all(math.isfinite(v) for v in vars(ad).values())
+        assert all(getattr(ad, k) > 0 for k in POSITIVE_DERIVED)
+
+
+POSITIVE_DERIVED = ("moving_mass_kg", "rotating_inertia_kg_m2", "inertia_kg_m2", "m_per_rad", "torque_per_volt_n_m_v",
+                    "torque_limit_n_m", "axial_stiffness_n_m", "axial_mode_hz", "K_M", "T_M")
+
+
+@pytest.mark.parametrize("data, pattern", [
+    ({"x": {"carriage_mass_kg": 2.64e156, "K_M": 2.64e156}},
+     r"^\[x\] K_M = 2\.64e\+156 and carriage_mass_kg = 2\.64e\+156 give the axis a non-finite torque_per_volt_n_m_v "
+     r"\(inf\); expected physically sized values$"),
+    ({"x": {"K_M": 5e-324}}, r"^\[x\] K_M = 5e-324 gives the axis no physics it can derive \(float division by zero\)"),
+    ({"x": {"coulomb_n": 1e300, "K_M": 1e-300, "T_M": 0.03}},  # T_M changed too, but not to blame
+     r"^\[x\] K_M = 1e-300 and coulomb_n = 1e\+300 give the axis a non-finite breakaway_v"),
+    ({"x": {"K_M": 1e200}, "y": {"carriage_mass_kg": 1e200, "motor_mass_kg": 1e200}},
+     r"^\[x\] K_M = 1e\+200 gives the axis a non-finite torque_per_volt_n_m_v"),
+    ({"x": {"peak_current_a": 1e300, "torque_constant_n_m_per_a": 1e300}},
+     r"^\[x\] torque_constant_n_m_per_a = 1e\+300 and peak_current_a = 1e\+300 give the axis a non-finite "
+     r"torque_limit_n_m"),
+    ({"x": {"drive_mode": "voltage", "torque_constant_n_m_per_a": 1e-300, "winding_resistance_ohm": 1e300,
+            "amplifier_gain_v_per_v": 1.0, "peak_current_a": 1.0}},
+     r"^\[x\] the drive is too slow for the physics step to resolve \(one step multiplies the speed by 1\.0: it "
+     r"never decays\)"),
+], ids=["mass-and-gain", "vanishing-gain", "friction-over-gain", "gain-over-the-y-axis", "torque-limit", "no-decay"])
+def test_a_machine_whose_physics_cannot_be_derived_is_refused_naming_its_keys(data, pattern):
+    with pytest.raises(ParamsError, match=pattern):
+        params_from_dict(data)
+
+
+def test_the_property_tests_are_derandomised_unless_asked_for_a_wide_search():
+    """CI draws the same examples every run (conftest's default profile); TWIN_HYPOTHESIS=wide searches afresh."""
+    import os
+
+    if os.environ.get("TWIN_HYPOTHESIS", "default") != "default":
+        pytest.skip("a wide search was asked for")
+    assert settings().derandomize and settings().database is None
+    own = test_the_parameter_parser_answers_anything_with_a_machine_or_one_params_error
+    assert own._hypothesis_internal_use_settings.derandomize
 
 
 def _tmp_file(data: bytes, suffix: str) -> Path:

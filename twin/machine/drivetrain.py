@@ -27,12 +27,13 @@ of each command into the other drive (:func:`derive`, Notes).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import asdict, dataclass
 from typing import Any
 
 from twin.errors import ParamsError
-from twin.machine.axis_params import AxisParams
+from twin.machine.axis_params import AxisParams, default_y
 from twin.machine.sections import CouplingParams, LoadParams, SimParams
 
 STEEL_MODULUS_PA = 206e9  # Young's modulus of the screw steel (EN 1993-1-1: 210 GPa; bearing steel 206 GPa)
@@ -234,10 +235,14 @@ def derive(x: AxisParams, y: AxisParams, coupling: CouplingParams, load: LoadPar
     out: dict[str, AxisDerived] = {}
     drives = []
     for i, (name, ax) in enumerate((("x", x), ("y", y))):
-        out[name], drive = _axis_derived(name, ax, m_unl[i], load.payload_kg, k_couple[i], h)
+        try:
+            out[name], drive = _axis_derived(name, ax, m_unl[i], load.payload_kg, k_couple[i], h)
+            wrong = _unphysical(out[name])
+        except ArithmeticError as exc:  # a division by a vanished value, an overflow: no physics to derive
+            wrong = f"no physics it can derive ({exc})"
+        if wrong is not None:
+            raise ParamsError(_refusal(name, wrong, x, y, load.payload_kg, k_couple[i], h))
         drives.append(drive)
-    for name, ad in out.items():
-        _check_finite(name, ad)
     return Derived(x=out["x"], y=out["y"]), (drives[0], drives[1])
 
 
@@ -253,6 +258,12 @@ def _axis_derived(name: str, ax: AxisParams, m_unl: float, payload: float, k_cou
     drive, k_u, Kv, b, Ki = _drive(ax, name, J_unl, h)
     phi_unl = _pole(J_unl, Kv, b, h)
     phi = _pole(J, Kv, b, h)
+    if phi >= 1.0 or phi_unl >= 1.0:  # the speed never decays: a drive too slow (or too weak) for a double
+        raise ParamsError(
+            f"[{name}] the drive is too slow for the physics step to resolve (one step multiplies the speed by "
+            f"{max(phi, phi_unl)!r}: it never decays); expected drive constants and inertias whose time constant "
+            f"one step of [sim] timestep_s = {h!r} s resolves"
+        )
     if not 0.0 < phi < 1.0 or not 0.0 < phi_unl < 1.0:
         raise ParamsError(
             f"[{name}] the drive is faster than the physics step resolves (one step multiplies the speed by "
@@ -295,13 +306,57 @@ def _axis_derived(name: str, ax: AxisParams, m_unl: float, payload: float, k_cou
     return derived, drive
 
 
-def _check_finite(name: str, ad: AxisDerived) -> None:
-    # Values at the edge of floating point (a K_M of 1e-308, a mass of 1e156) pass every range check
-    # one by one and still overflow or vanish in the physics: the machine is refused, not simulated.
+_POSITIVE = ("moving_mass_kg", "rotating_inertia_kg_m2", "inertia_kg_m2", "m_per_rad", "torque_per_volt_n_m_v",
+             "torque_limit_n_m", "axial_stiffness_n_m", "axial_mode_hz", "K_M", "T_M")
+"""Derived constants that physics makes positive (the others are finite, of either sign or zero)."""
+
+
+def _unphysical(ad: AxisDerived) -> str | None:
+    """What is wrong with an axis' derived constants (None: every one finite, positive where physics says).
+
+    Values at the edge of floating point (a K_M of 1e-308, a mass of 1e156) pass every range check one
+    by one and still overflow or vanish in the physics: the machine is refused, not simulated.
+    """
     for key, value in asdict(ad).items():
         if not math.isfinite(value):
-            raise ParamsError(f"[{name}] these values give the axis a non-finite {key} ({value!r}); expected "
-                              f"physically sized values (check K_M, T_M, the masses, inertias and drive constants)")
+            return f"a non-finite {key} ({value!r})"
+        if key in _POSITIVE and not value > 0.0:
+            return f"a {key} of {value!r}, not positive"
+    return None
+
+
+_Y_IN_X = ("carriage_mass_kg", "motor_mass_kg", "screw_mass_kg")
+"""The keys of [y] that X's derivation uses (X carries the Y axis)."""
+
+
+def _refusal(name: str, wrong: str, x: AxisParams, y: AxisParams, payload: float, k_couple: float, h: float) -> str:
+    """The sentence refusing axis ``name``, naming the keys that cause ``wrong``: those changed from the paper's
+    machine whose value put back alone derives the axis (all changed ones feeding it where no one alone does)."""
+    defaults = {"x": AxisParams(), "y": default_y()}
+    sections = {"x": x, "y": y}
+    fields = [(name, f.name) for f in dataclasses.fields(AxisParams)]
+    if name == "x":
+        fields += [("y", k) for k in _Y_IN_X]
+    changed = [(sec, k) for sec, k in fields if getattr(sections[sec], k) != getattr(defaults[sec], k)]
+
+    def derives(sec: str, key: str) -> bool:
+        trial = dict(sections, **{sec: dataclasses.replace(sections[sec], **{key: getattr(defaults[sec], key)})})
+        i = "xy".index(name)
+        try:
+            ad, _ = _axis_derived(name, trial[name], moving_masses_kg(trial["x"], trial["y"])[i], payload, k_couple, h)
+            return _unphysical(ad) is None
+        except (ArithmeticError, ParamsError, TypeError):
+            return False
+
+    blamed = [c for c in changed if derives(*c)] or changed
+    if not blamed or len(blamed) > 4:
+        return (f"[{name}] these values give the axis {wrong}; expected physically sized values (check K_M, T_M, "
+                f"the masses, inertias and drive constants)")
+    keys = [f"{k} = {getattr(sections[sec], k)!r}" if sec == name else f"[{sec}] {k} = {getattr(sections[sec], k)!r}"
+            for sec, k in blamed]
+    said = keys[0] if len(keys) == 1 else ", ".join(keys[:-1]) + " and " + keys[-1]
+    return (f"[{name}] {said} give{'s' if len(keys) == 1 else ''} the axis {wrong}; expected physically sized "
+            f"values")
 
 
 def coulomb_feedforward_v(d: Derived) -> tuple[float, float]:
