@@ -26,7 +26,10 @@ quote values with :func:`brief`, which bounds their length and depth.
 every CSV table the product reads (closed-loop logs, identification data,
 ballbar traces): the file's checks, then a :class:`CsvTable` whose columns
 are read as checked numbers (:meth:`CsvTable.numbers`), each refusal naming
-the line and the column.
+the line and the column. What a table's numbers may be is checked in one place
+for every reader and format: :func:`check_values` (finite, within the bound of
+the column's :class:`Quantity`: :data:`POSITION_MM`, :data:`COMMAND_V`, ...) and
+:func:`check_sample_period` (increasing, 1 µs to 1 s).
 """
 
 from __future__ import annotations

@@ -534,7 +534,7 @@ def _warnings(cps) -> tuple[str, ...]:
     for p in cps:
         if p.at_bound:
             out.append(f"{p.key} ended on its bound {p.value:g}: the logs push it beyond what physics allows, "
-                       f"or another parameter is missing from {arg('free')}")
+                       f"or another parameter is missing from the free parameters")
         if not p.identifiable:
             why = (f"it trades against {', '.join(p.trades_with)}" if p.trades_with else
                    f"its standard error is {p.stderr:.3g} against a value of {p.value:.4g}")
