@@ -226,8 +226,10 @@ def choose_timestep(all_modes: tuple[Mode, ...], servo_period_s: float,
     h_max, limit = min(limits, key=lambda t: t[0], default=(T, None))
     if h_max >= T * (1.0 - _EPS):
         h_max, limit = T, None
-    n = max(1, math.ceil(T / h_max * (1.0 - _EPS)))
     n_most = int(T / MIN_TIMESTEP_S * (1.0 + _EPS))
+    # A mode at the edge of floating point (a rate of 1e300 rad/s) asks for a step of 0 s: beyond every n.
+    steps = T / h_max * (1.0 - _EPS) if h_max > 0.0 else math.inf
+    n = max(1, math.ceil(steps)) if steps <= n_most else n_most + 1
     while n <= n_most and not all(_divides(tv, T / n) for tv in loop_periods_s):
         n += 1
     if n > n_most:
