@@ -17,7 +17,7 @@ from twin.iso230 import ballbar_test
 from twin.loop import registry
 from twin.machine.params import GantryParams
 
-R, FEED = 0.02, 0.02
+R, FEED = 0.02, 0.04
 BACKLASH_M = 20e-6
 LEAD_PPM = 500.0
 SQUARENESS_RAD = 3e-4
