@@ -19,6 +19,7 @@ entities every file holds) is ``docs/recording.md``.
 
 from __future__ import annotations
 
+import importlib
 import inspect
 import math
 import os
@@ -27,13 +28,29 @@ import sys
 import uuid
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
+from typing import Any
 
 import numpy as np
-import rerun as rr
-import rerun.blueprint as rrb
 
 from twin.errors import TwinError, arg
 from twin.io import atomic_path
+
+
+class _OnFirstUse:
+    """A module imported when one of its names is first used: a process that never records (a sweep's
+    worker, a command asked for no recording) does not pay Rerun's import (about 0.2 s)."""
+
+    def __init__(self, name: str) -> None:
+        self._name, self._module = name, None
+
+    def __getattr__(self, attr: str) -> Any:
+        if self._module is None:
+            self._module = importlib.import_module(self._name)
+        return getattr(self._module, attr)
+
+
+rr: Any = _OnFirstUse("rerun")
+rrb: Any = _OnFirstUse("rerun.blueprint")
 
 __all__ = [
     "APPLICATION_ID",

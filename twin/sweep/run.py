@@ -20,8 +20,6 @@ from twin.engine.run import Output, SweepResult, run_points
 from twin.errors import arg
 from twin.machine.sim import quiet_mujoco_warnings
 from twin.recording.core import check_recording_enabled
-from twin.sweep.plots import plot_fit, plot_spike, x_dimension
-from twin.sweep.recording import write_sweep_recording
 from twin.sweep.spec import SweepSpec
 from twin.sweep.worker import COLUMNS, SweepContext, failed_row, run_point
 
@@ -51,6 +49,11 @@ def sweep_outputs(spec: SweepSpec, out: str | Path, *, plots: bool, rrd: str | P
                   sweep_id: str = "") -> list[Output]:
     """The files a sweep writes from its rows besides the table: ``<out stem>_fit.png`` and, when a circle
     runs, ``_spike.png`` (with ``plots``), and the recording at ``rrd``."""
+    from twin.sweep.plots import (  # the parent's, after the points: never in a worker
+        plot_fit,
+        plot_spike,
+    )
+
     out = Path(out)
     outputs = []
     if plots:
@@ -113,6 +116,9 @@ def run_sweep(spec: SweepSpec, ctx: SweepContext, out: str | Path, *, plots: boo
 
 
 def _record_sweep(rows, spec: SweepSpec, sweep_id: str, path: Path) -> bool:
+    from twin.sweep.plots import x_dimension
+    from twin.sweep.recording import write_sweep_recording
+
     if not any(not r.get("error") for r in rows):
         return False
     dim = x_dimension(spec)
