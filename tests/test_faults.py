@@ -552,5 +552,6 @@ def test_any_sequence_of_ctrl_c_or_sigterm_ends_a_sweep_with_its_workers_and_eve
         assert not _group_alive(proc.pid), name
         finished = sw.read_store(db)[1]
         assert 2 <= len(finished) < 400
-        assert sw.read_table(tmp_path / f"{name}.parquet") == finished  # the table holds every finished row
+        table = sw.read_table(tmp_path / f"{name}.parquet")
+        assert table == finished, (name, len(table), len(finished))  # the table holds every finished row
         assert not (tmp_path / f"{name}.parquet.sqlite.lock").exists()
