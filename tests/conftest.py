@@ -26,6 +26,22 @@ STATED_MODEL_MACHINES = [p for p in OTHER_MACHINES if _states_k_m_t_m(p)]
 """The example machines that state K_M and T_M (the others state their drives' constants)."""
 
 
+def pytest_configure(config):
+    """Compile the tree's sources once, before the workers start.
+
+    Many tests start processes that import the twin from this tree: ``python -m twin`` runs, sweep and study
+    pool workers (spawned), the notebook's kernel. Where Python does not write bytecode itself (for example
+    ``PYTHONDONTWRITEBYTECODE=1``, as on CI machines), each of them compiled every module it imports again:
+    about 0.15 s per process, a minute of the suite's CPU time.
+    """
+    if hasattr(config, "workerinput"):  # a pytest-xdist worker: the controller has compiled already
+        return
+    import compileall
+
+    for folder in ("twin", "controllers", "models", "tests"):
+        compileall.compile_dir(ROOT / folder, quiet=2, workers=1)
+
+
 @pytest.fixture
 def run_cli(capsys):
     """Run ``twin`` in-process; return (exit code, stdout, stderr)."""
