@@ -39,7 +39,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from twin.iso230 import signatures as sig
+import twin.iso230.signatures as sig
 from twin.iso230.fit import (
     ENDS,
     FLOOR_FACTOR,
