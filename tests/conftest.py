@@ -1,3 +1,4 @@
+import gc
 import os
 from pathlib import Path
 
@@ -33,13 +34,31 @@ def pytest_configure(config):
     pool workers (spawned), the notebook's kernel. Where Python does not write bytecode itself (for example
     ``PYTHONDONTWRITEBYTECODE=1``, as on CI machines), each of them compiled every module it imports again:
     about 0.15 s per process, a minute of the suite's CPU time.
+
+    One BLAS thread per process: the two workers already fill the two cores, and OpenBLAS's own threads,
+    spinning beside the other worker's, made the linear algebra of the fits (ballbar diagnosis, calibration,
+    identification) slower, not faster (the suite took 148 s with one thread against 168 s with the default).
+    Set before the workers start, so that they, and every process they start, inherit it.
     """
     if hasattr(config, "workerinput"):  # a pytest-xdist worker: the controller has compiled already
         return
+    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
     import compileall
 
     for folder in ("twin", "controllers", "models", "tests"):
         compileall.compile_dir(ROOT / folder, quiet=2, workers=1)
+
+
+def pytest_collection_finish(session):
+    """Keep what collection made (the modules, the test items) out of the garbage collector's scans.
+
+    It lives for the whole session, and each full collection scanned it again: about 6 s of each worker's
+    time, in a process of some 330,000 objects. Collections also run ten times less often (every 7,000 new
+    container objects rather than 700): the tests make many short-lived arrays and lists.
+    """
+    gc.freeze()
+    gc.set_threshold(7000, 10, 10)
 
 
 @pytest.fixture
