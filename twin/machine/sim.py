@@ -295,11 +295,11 @@ class Twin:
             nx = q.item(self._iqx) * cx
             ny = q.item(self._iqy) * cy
         if self._noisy:
-            if self._noise_i >= len(self._noise):
-                self._noise = (self._rng.standard_normal((_NOISE_BLOCK, 2)) * self._noise_counts).tolist()
-                self._noise_i = 0
-            ex, ey = self._noise[self._noise_i]
-            self._noise_i += 1
+            i = self._noise_i
+            if i >= len(self._noise):
+                self._noise, i = self._noise_block(), 0
+            ex, ey = self._noise[i], self._noise[i + 1]
+            self._noise_i = i + 2
             nx += ex
             ny += ey
         if out is None:
@@ -384,13 +384,12 @@ class Twin:
                 nx = qi(iqx) * cx
                 ny = qi(iqy) * cy
                 if noisy:
-                    if self._noise_i >= len(self._noise):
-                        self._noise = (self._rng.standard_normal((_NOISE_BLOCK, 2)) * self._noise_counts).tolist()
-                        self._noise_i = 0
-                    ex, ey = self._noise[self._noise_i]
-                    self._noise_i += 1
-                    nx += ex
-                    ny += ey
+                    i = self._noise_i
+                    if i >= len(self._noise):
+                        self._noise, i = self._noise_block(), 0
+                    nx += self._noise[i]
+                    ny += self._noise[i + 1]
+                    self._noise_i = i + 2
                 meas_row[0] = round(nx) * rx
                 meas_row[1] = round(ny) * ry
                 controller(meas_row, ref_row, wref_row, out=u_row)
@@ -407,6 +406,11 @@ class Twin:
         except SimulationError as exc:
             exc.tick = k
             raise
+
+    def _noise_block(self) -> list[float]:
+        """The next block of encoder noise, counts: x and y of each tick, flat (floats only: the garbage
+        collector has nothing to track, where 4,096 pairs as lists were a collection each time)."""
+        return (self._rng.standard_normal((_NOISE_BLOCK, 2)) * self._noise_counts).ravel().tolist()
 
     def step(self, u_v, nstep: int = 1) -> None:
         """Hold ``u_v`` for ``nstep`` physics steps."""
