@@ -228,3 +228,33 @@ def test_best_delay_is_the_best_shift_of_the_ideal_reference(params):
     assert (fx, fy) == tuple(fit_percent(ideal_reference(path, delay_s=d).xy_m, xy))
     for other in (d - 0.003, d + 0.003, d - 0.02, d + 0.02, 0.0):  # checked one by one, the slow way
         assert np.mean(fit_percent(ideal_reference(path, delay_s=other).xy_m, xy)) <= (fx + fy) / 2 + 1e-9
+
+
+def test_the_delay_search_by_shifts_is_the_search_one_reference_per_delay(params):
+    """The search's fits from one shifted reference (running sums, one FFT) against one reference per delay,
+    on a lagging, noisy carriage: the same fits, and NaN exactly where the reference (or an axis of it) is
+    at rest over the whole run."""
+    from twin.api import build_path
+    from twin.paper import alignment
+
+    rng = np.random.default_rng(2)
+    coarse = np.arange(-alignment.MAX_DELAY_S, alignment.MAX_DELAY_S + 1e-12, 0.01)
+    path = None
+    for kind, size in (("circle", 10.0), ("square", 5.0)):
+        path = build_path(params, kind, size)
+        xy = np.vstack([np.repeat(path.xy_m[:1], 40, axis=0), path.xy_m[:-40]]) + rng.normal(0.0, 5e-6, (
+            path.n_samples, 2))
+        at_rest = []
+        for delays in (coarse, np.arange(0.02, 0.06 + 1e-12, path.servo_period_s)):
+            shifted = alignment._delay_fits(path, xy, path.feed_m_s, delays)
+            direct = alignment._direct_fits(path, xy, path.feed_m_s, delays)
+            # An axis at rest but for the rounding of the square's corners (1e-19 m) has no spread the sums
+            # resolve: NaN there, where one reference per delay gives a fit below -1e6 %.
+            rest = np.isnan(direct) | (direct < -1e6)
+            assert np.array_equal(np.isnan(shifted), rest), kind
+            np.testing.assert_allclose(shifted[~rest], direct[~rest], rtol=1e-10, atol=1e-8, err_msg=kind)
+            at_rest.append(int(rest.any(axis=1).sum()))
+        assert at_rest[1] == 0 and (kind == "circle" or at_rest[0] > 10), (kind, at_rest)  # the coarse grid
+        # reaches references at rest on the short square
+    off_grid = np.array([0.0105, 0.0333])  # not whole servo periods: computed one reference per delay
+    assert alignment._grid_shifts(path, off_grid) is None

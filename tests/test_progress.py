@@ -79,6 +79,32 @@ def test_following_runs_complete_the_path(circle, square):
         assert arc_length_reached(path, late)[-1] == pytest.approx(path.s_m[-51], abs=1e-4)
 
 
+def _reached_one_point_at_a_time(path, xy, w=0.005):
+    """The recurrence as it is defined: each sample's nearest point within [s, s + w] of the reach so far."""
+    step = float(np.max(np.abs(np.diff(path.s_m))))
+    ks = np.unique(np.append(np.arange(0, path.n_samples, max(1, int(0.1 * w / step))), path.n_samples - 1))
+    reached, s = np.empty(ks.size), 0.0
+    for j, k in enumerate(ks):
+        _, near = nearest_in_window(path, xy[k : k + 1], s + 0.5 * w, 0.5 * w)
+        s = max(s, float(near[0]))
+        reached[j] = s
+    return reached[np.searchsorted(ks, np.arange(path.n_samples), side="right") - 1]
+
+
+def test_the_reach_solved_all_at_once_is_the_one_point_at_a_time_recurrence(circle, square):
+    rng = np.random.default_rng(5)
+    for path in (circle, square):
+        ref, n = path.xy_m, path.n_samples
+        runs = {"on the path": ref, "noisy": ref + rng.normal(0.0, 2e-4, ref.shape),
+                "late by 300 samples": np.vstack([np.repeat(ref[:1], 300, axis=0), ref[:-300]]),
+                "stuck": np.repeat(ref[:1], n, axis=0), "stops halfway": np.where(
+                    np.arange(n)[:, None] < n // 2, ref, ref[n // 2]), "off by 4 mm": ref + 0.004,
+                "backwards": ref[::-1], "far noise": ref + rng.normal(0.0, 3e-3, ref.shape)}
+        for name, xy in runs.items():
+            np.testing.assert_allclose(arc_length_reached(path, xy), _reached_one_point_at_a_time(path, xy),
+                                       rtol=0, atol=1e-15, err_msg=f"{path.kind}, {name}")
+
+
 def test_stopping_at_a_corner_is_half_a_square(square):
     k = int(np.flatnonzero(square.s_m >= 0.06)[0])
     xy = np.vstack([square.xy_m[:k], np.repeat(square.xy_m[k : k + 1], square.n_samples - k, axis=0)])

@@ -109,14 +109,51 @@ def arc_length_reached(path: Reference, xy, window_m: float = WINDOW_M) -> np.nd
     step = float(np.max(np.abs(np.diff(path.s_m)))) if path.n_samples > 1 else 0.0
     stride = max(1, int(0.1 * w / step)) if step > 0.0 else path.n_samples
     ks = np.unique(np.append(np.arange(0, path.n_samples, stride), path.n_samples - 1))
-    reached = np.empty(ks.size)
-    s = 0.0
-    for j, k in enumerate(ks):
-        _, near = nearest_in_window(path, p[k : k + 1], s + 0.5 * w, 0.5 * w)  # [s, s + w]
-        s = max(s, float(near[0]))
-        reached[j] = s
+    _, guess = nearest_in_window(path, p[ks], path.s_m[ks], w)  # where the carriage is, near the reference
+    reached = _reached(path, p[ks], w, guess)
     idx = np.searchsorted(ks, np.arange(path.n_samples), side="right") - 1
     return reached[idx]
+
+
+_ROUNDS = 4
+"""Rounds of the vectorised search in :func:`_reached` before it goes on one sample at a time."""
+
+
+def _reached(path: Reference, pts: np.ndarray, w: float, guess: np.ndarray) -> np.ndarray:
+    """Reached arc length after each point: ``s_j = max(s_{j-1}, nearest(p_j in [s_{j-1}, s_{j-1} + w]))``.
+
+    The recurrence one point at a time costs a geometry search per point. It is solved here as a fixed
+    point instead: every point's window is placed at a guess of ``s_{j-1}``, all points are searched at
+    once, and the guesses are replaced by what that gives, until they no longer change. Each round's
+    guesses are right up to the first point they change at (by induction from ``s_{-1} = 0``), so the
+    answer is the recurrence's (to the last bits: a projection of many points at once may round apart
+    from one of a single point, by 1e-18 m in the suite's runs).
+
+    The guess is the carriage's own arc length (``guess``, its nearest point near the reference) less
+    half a window: a guess short of the truth by less than a window is put right in one round, one
+    beyond it only a point per round. A run that follows its path needs two rounds; one that does not
+    goes on one point at a time from the first point still unsettled after :data:`_ROUNDS` rounds.
+    """
+    n = pts.shape[0]
+    low = np.maximum(np.asarray(guess, dtype=float) - 0.5 * w, 0.0)
+    prev = np.concatenate([[0.0], np.maximum.accumulate(low)[:-1]])
+    start = 0  # prev[:start] is known to be right
+    for _ in range(_ROUNDS):
+        _, near = nearest_in_window(path, pts, prev + 0.5 * w, 0.5 * w)  # [s, s + w] each
+        reached = np.maximum.accumulate(np.maximum(near, prev))
+        new = np.concatenate([[0.0], reached[:-1]])
+        changed = np.flatnonzero(new != prev)
+        if changed.size == 0:
+            return reached
+        start, prev = int(changed[0]), new
+    out = np.empty(n)
+    out[:start] = np.maximum.accumulate(np.maximum(near[:start], prev[:start]))  # settled (prev[0] never moves)
+    s = float(prev[start])
+    for j in range(start, n):
+        _, nj = nearest_in_window(path, pts[j : j + 1], s + 0.5 * w, 0.5 * w)
+        s = max(s, float(nj[0]))
+        out[j] = s
+    return out
 
 
 def fraction_completed(path: Reference, xy, window_m: float = WINDOW_M) -> float:
