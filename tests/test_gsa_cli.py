@@ -1,7 +1,7 @@
 """``twin sensitivity`` on the twin: a study killed midway and resumed, the physics it finds, its files, its refusals.
 
 One study (Sobol', N = 16, Coulomb and viscous friction and the dummy, both servo controllers, a circle of
-R = 2 mm at the low feed of 10 mm/s: 160 closed-loop runs) is started in a subprocess, killed with SIGKILL
+R = 2 mm at the low feed of 20 mm/s: 160 closed-loop runs) is started in a subprocess, killed with SIGKILL
 after some runs, and finished by a second run of the same command; the tests read its store, result and files.
 """
 
@@ -23,7 +23,7 @@ from twin.errors import DataError
 from twin.gsa import INDEX_COLUMNS
 
 STUDY = ("sensitivity", "--param", "coulomb_n=0:20", "--param", "viscous_n_s_m=0:60", "--n", "16", "--size-mm", "2",
-         "--feed-mm-s", "10", "--quiet")
+         "--feed-mm-s", "20", "--quiet")
 RUNS = 16 * (3 + 2) * 2  # N (D + 2) per controller, D = 2 parameters and the dummy
 
 
@@ -116,10 +116,11 @@ def test_the_indices_table_plots_and_recording_hold_the_results_indices(study):
         for which in ("ST", "S1"):
             np.testing.assert_allclose(bars[f"gsa/{a['kpi']}/{entity_name(a['controller'])}/{which}"],
                                        [ix[which] for ix in a["indices"]], atol=1e-6)
-    # The runs shown beside the indices: per controller the centre of the ranges and Coulomb at both ends.
+    # The runs shown beside the indices: per controller the centre of the ranges and Coulomb at both ends,
+    # every servo period of the run (the circle's 12.6 mm at 20 mm/s, with its ramps: over 600).
     for ctrl in ("pole-placement", "servo-designed"):
         for label in ("centre", "coulomb_n low", "coulomb_n high"):
-            assert rows[f"x/position/{entity_name(f'{ctrl} | {label}')}"] == rows["x/position/reference"] > 1000
+            assert rows[f"x/position/{entity_name(f'{ctrl} | {label}')}"] == rows["x/position/reference"] > 600
     c = next(a for a in res["analyses"] if a["kpi"] == "reversal_spike_um")["indices"][0]
     assert f"| coulomb_n | {c['S1']:.3f} ± {c['S1_conf']:.3f} | {c['ST']:.3f} ± {c['ST_conf']:.3f} |" in texts[
         "gsa/reversal_spike_um/table"]

@@ -19,11 +19,15 @@ entity                                unit   what
 from __future__ import annotations
 
 import numpy as np
-import rerun as rr
-import rerun.blueprint as rrb
 
 from twin.loop.recording import write_recording
-from twin.recording.core import M_TO_MM, M_TO_UM, entity_name
+from twin.recording.core import (  # Rerun imported on first use
+    M_TO_MM,
+    M_TO_UM,
+    entity_name,
+    rr,
+    rrb,
+)
 
 _PROGRAMMED = (255, 255, 255)
 _RAPID = (110, 110, 110)

@@ -25,12 +25,10 @@ from __future__ import annotations
 from typing import Sequence
 
 import numpy as np
-import rerun as rr
-import rerun.blueprint as rrb
 
 from twin.gsa.points import kpi_label
 from twin.loop.recording import write_recording
-from twin.recording.core import entity_name
+from twin.recording.core import entity_name, rr, rrb  # Rerun imported on first use
 
 __all__ = ["write_study_recording", "index_document"]
 

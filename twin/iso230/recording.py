@@ -32,12 +32,16 @@ import math
 from pathlib import Path
 
 import numpy as np
-import rerun as rr
-import rerun.blueprint as rrb
 
 from twin.io import check_output_path
 from twin.iso230.iso import radii_about
-from twin.recording.core import M_TO_MM, recording_stream, run_color
+from twin.recording.core import (  # Rerun imported on first use
+    M_TO_MM,
+    recording_stream,
+    rr,
+    rrb,
+    run_color,
+)
 
 __all__ = ["ANGLE_TIMELINE", "make_ballbar_blueprint", "test_entity", "write_ballbar_recording"]
 

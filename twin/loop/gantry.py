@@ -8,11 +8,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import rerun as rr
 
 from twin.loop.closedloop import Trajectory
 from twin.machine.params import GantryParams
-from twin.recording.core import M_TO_MM, REFERENCE_COLOR
+from twin.recording.core import (
+    M_TO_MM,
+    REFERENCE_COLOR,
+    rr,  # Rerun imported on first use
+)
 
 # The 3-D machine, mm: slab heights and carriage footprints (illustrative,
 # not from the paper; the travel comes from the parameters).

@@ -43,14 +43,13 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
-import rerun as rr
 
 from twin.io import check_output_path
 from twin.loop.closedloop import Trajectory
 from twin.loop.gantry import gantry_layout, log_gantry, travel_mm
 from twin.machine.params import GantryParams
 from twin.metrics import contour_error, path_metrics
-from twin.recording.core import (
+from twin.recording.core import (  # rr, rrb: Rerun imported on first use
     M_TO_MM,
     M_TO_UM,
     REFERENCE,
@@ -62,6 +61,7 @@ from twin.recording.core import (
     log_series,
     make_blueprint,
     recording_stream,
+    rr,
     run_color,
     time_column,
 )

@@ -16,7 +16,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.signal import savgol_filter
 
 from twin.errors import DataError, arg
 from twin.loop.closedloop import run_closed_loop
@@ -136,6 +135,9 @@ def tracking_error(params, case: LogCase, rows: np.ndarray, *, seed: int = 0, po
 def measured_speed(xy_m: np.ndarray, period_s: float) -> np.ndarray:
     """Speeds from sampled positions, m/s (N, 2): a quadratic Savitzky-Golay derivative over
     :data:`SPEED_WINDOW_S` (the encoder's quantisation averaged out, the phase kept)."""
+    # Imported here: scipy.signal takes 0.4 s to import, and most commands that import this module never need it.
+    from scipy.signal import savgol_filter
+
     n = xy_m.shape[0]
     window = max(5, int(round(SPEED_WINDOW_S / period_s)) | 1)
     if n < window:

@@ -29,10 +29,15 @@ from __future__ import annotations
 import inspect
 
 import numpy as np
-import rerun as rr
-import rerun.blueprint as rrb
 
-from twin.recording.core import M_TO_MM, M_TO_UM, TIMELINE, recording_stream
+from twin.recording.core import (  # Rerun imported on first use
+    M_TO_MM,
+    M_TO_UM,
+    TIMELINE,
+    recording_stream,
+    rr,
+    rrb,
+)
 
 __all__ = ["comparison_blueprint", "write_comparison_recording", "calibration_blueprint", "write_calibration_recording"]
 

@@ -13,10 +13,14 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
-import rerun as rr
 
 from twin.io import check_input_file
-from twin.recording.core import TIMELINE, RecordingError, quiet_native_stderr
+from twin.recording.core import (
+    TIMELINE,
+    RecordingError,
+    quiet_native_stderr,
+    rr,  # Rerun imported on first use
+)
 
 __all__ = ["read_back", "blueprint_view_names", "rrd_reader"]
 

@@ -16,15 +16,15 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
-import rerun as rr
-import rerun.blueprint as rrb
 
 from twin.io import check_output_path
-from twin.recording.core import (
+from twin.recording.core import (  # rr, rrb: Rerun imported on first use
     M_TO_MM,
     RecordingError,
     entity_name,
     recording_stream,
+    rr,
+    rrb,
     run_color,
 )
 
