@@ -300,6 +300,20 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     t_start = time.monotonic()
     args.out.parent.mkdir(parents=True, exist_ok=True)
+    # No sandbox: the page is our own, on localhost, and CI containers (root,
+    # or without user namespaces) cannot start Chromium's sandbox.
+    profile_dir = tempfile.TemporaryDirectory(prefix="viewer-check-")
+    extra = ["--no-sandbox", f"--user-data-dir={profile_dir.name}"]
+    stderr_log = args.out.with_suffix(".chromium.log")
+    cdp = DevTools(chromium, extra, stderr_log)  # Chromium starts up while the recording is made
+    try:
+        return _check_viewer(args, cdp, stderr_log, t_start)
+    finally:
+        cdp.close()
+        profile_dir.cleanup()
+
+
+def _check_viewer(args: argparse.Namespace, cdp: DevTools, stderr_log: Path, t_start: float) -> int:
     if args.rrd is None:
         rrd, names = make_demo_recording(args.out.parent / "viewer_check.rrd")
         print(f"viewer_check: wrote {rrd} ({', '.join(names)})", flush=True)
@@ -314,51 +328,43 @@ def main(argv: list[str] | None = None) -> int:
 
     viewer = serve_web_viewer(rrd)
     print(f"viewer_check: serving {viewer.url}", flush=True)
-    # No sandbox: the page is our own, on localhost, and CI containers (root,
-    # or without user namespaces) cannot start Chromium's sandbox.
-    extra = ["--no-sandbox"]
-    with tempfile.TemporaryDirectory(prefix="viewer-check-") as profile:
-        extra.append(f"--user-data-dir={profile}")
-        stderr_log = args.out.with_suffix(".chromium.log")
-        cdp = DevTools(chromium, extra, stderr_log)
-        passed, findings, last_png, previous = False, [], None, None
-        try:
-            cdp.attach_page()
-            cdp.call("Page.navigate", {"url": viewer.url})
-            deadline = time.monotonic() + args.timeout
-            drawn_at = None
-            while time.monotonic() < deadline:
-                time.sleep(1.0)
-                state = cdp.evaluate(
-                    "(() => { const c = document.getElementById('the_canvas_id');"
-                    " const t = document.getElementById('center_text');"
-                    " return [c ? c.className : 'none', t ? t.innerText : '']; })()"
-                )
-                if not state or "visible" not in str(state[0]):
-                    continue  # the Wasm bundle is still loading
-                if drawn_at is None:
-                    drawn_at = time.monotonic()
-                    print(f"viewer_check: viewer canvas shown after {drawn_at - t_start:.1f} s", flush=True)
-                last_png = cdp.screenshot()
-                passed, findings, img = analyse(last_png, runs)
-                change = None if previous is None else float(np.mean(np.any(img != previous, axis=-1)))
-                stable = change is not None and change < 0.002
-                previous = img
-                print(
-                    f"viewer_check: {time.monotonic() - t_start:5.1f} s: checks {'pass' if passed else 'fail'}, "
-                    f"changed pixels {'-' if change is None else f'{100 * change:.2f} %'}",
-                    flush=True,
-                )
-                if passed and (stable or args.until == "pass"):
-                    break
-            else:
-                passed = False
-        except CheckFailed as exc:
+    passed, findings, last_png, previous = False, [], None, None
+    try:
+        cdp.attach_page()
+        cdp.call("Page.navigate", {"url": viewer.url})
+        deadline = time.monotonic() + args.timeout
+        drawn_at = None
+        while time.monotonic() < deadline:
+            time.sleep(0.5)
+            state = cdp.evaluate(
+                "(() => { const c = document.getElementById('the_canvas_id');"
+                " const t = document.getElementById('center_text');"
+                " return [c ? c.className : 'none', t ? t.innerText : '']; })()"
+            )
+            if not state or "visible" not in str(state[0]):
+                continue  # the Wasm bundle is still loading
+            if drawn_at is None:
+                drawn_at = time.monotonic()
+                print(f"viewer_check: viewer canvas shown after {drawn_at - t_start:.1f} s", flush=True)
+            last_png = cdp.screenshot()
+            passed, findings, img = analyse(last_png, runs)
+            change = None if previous is None else float(np.mean(np.any(img != previous, axis=-1)))
+            stable = change is not None and change < 0.002
+            previous = img
+            print(
+                f"viewer_check: {time.monotonic() - t_start:5.1f} s: checks {'pass' if passed else 'fail'}, "
+                f"changed pixels {'-' if change is None else f'{100 * change:.2f} %'}",
+                flush=True,
+            )
+            if passed and (stable or args.until == "pass"):
+                break
+        else:
             passed = False
-            findings.append(f"DevTools: {exc}")
-        finally:
-            cdp.close()
-            viewer.close()
+    except CheckFailed as exc:
+        passed = False
+        findings.append(f"DevTools: {exc}")
+    finally:
+        viewer.close()
     if last_png is not None:
         args.out.write_bytes(last_png)
     for line in findings:

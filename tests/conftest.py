@@ -50,6 +50,17 @@ def pytest_configure(config):
         compileall.compile_dir(ROOT / folder, quiet=2, workers=1)
 
 
+LONG_FILES = ("test_viewer.py", "test_gsa_cli.py", "test_faults.py", "test_measured.py", "test_sweep.py",
+              "test_bad_input.py", "test_properties.py", "test_interpretations.py", "test_reproduce.py")
+"""The files that take longest (10-25 s each), run first: the two workers take whole files in the order
+collected, and a long file begun last kept one worker busy for 10 s after the other had finished."""
+
+
+def pytest_collection_modifyitems(session, config, items):
+    rank = {name: i for i, name in enumerate(LONG_FILES)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(LONG_FILES)))  # stable: the rest keep their order
+
+
 def pytest_collection_finish(session):
     """Keep what collection made (the modules, the test items) out of the garbage collector's scans.
 
