@@ -151,6 +151,12 @@ class SpeedEstimator:
         return out
 
 
+def _floats(pair: Any) -> tuple[float, float]:
+    """Any pair of numbers (a sequence of two) as two floats."""
+    a, b = pair
+    return float(a), float(b)
+
+
 class _Clamped:
     """What every runtime loop commanding volts shares: its period, its limit and the clamped output.
 
@@ -321,16 +327,21 @@ class StateFeedback(_Runtime):
         omega_ref_rad_s: np.ndarray | None = None,
         out: np.ndarray | None = None,
     ) -> np.ndarray:
-        th_x = float(theta_meas_rad[0])
-        th_y = float(theta_meas_rad[1])
-        r_x = float(theta_ref_rad[0])
-        r_y = float(theta_ref_rad[1])
+        try:  # arrays, as the loop passes them: tolist is the cheapest read of two floats
+            th_x, th_y = theta_meas_rad.tolist()
+            r_x, r_y = theta_ref_rad.tolist()
+        except AttributeError:  # any other pair of numbers
+            th_x, th_y = _floats(theta_meas_rad)
+            r_x, r_y = _floats(theta_ref_rad)
         w_x, w_y = self._est.update(th_x, th_y)
-        _, _, ff_x, ff_y = self._ff(omega_ref_rad_s)
         (k0, k1, k2, k3), (k4, k5, k6, k7) = self._k
         (n0, n1), (n2, n3) = self._n
-        u_x = n0 * r_x + n1 * r_y - (k0 * w_x + k1 * th_x + k2 * w_y + k3 * th_y) + ff_x
-        u_y = n2 * r_x + n3 * r_y - (k4 * w_x + k5 * th_x + k6 * w_y + k7 * th_y) + ff_y
+        u_x = n0 * r_x + n1 * r_y - (k0 * w_x + k1 * th_x + k2 * w_y + k3 * th_y)
+        u_y = n2 * r_x + n3 * r_y - (k4 * w_x + k5 * th_x + k6 * w_y + k7 * th_y)
+        if self._ff_x or self._ff_y:  # the feed-forward, when there is one
+            _, _, ff_x, ff_y = self._ff(omega_ref_rad_s)
+            u_x += ff_x
+            u_y += ff_y
         return self._emit(u_x, u_y, out)
 
 

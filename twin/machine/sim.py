@@ -378,31 +378,40 @@ class Twin:
             rx, ry = self._fb_rad_per_count
             from_x, from_y = self._from_x, self._from_y
             warnings, nstep, step = self._warning_stats, self._nstep, mujoco.mj_step
-            noisy = self._noisy
-            for k, (s_row, meas_row, ref_row, wref_row, u_row) in enumerate(rows):
-                get_state(m, d, s_row, spec)
-                nx = qi(iqx) * cx
-                ny = qi(iqy) * cy
-                if noisy:
-                    i = self._noise_i
-                    if i >= len(self._noise):
-                        self._noise, i = self._noise_block(), 0
-                    nx += self._noise[i]
-                    ny += self._noise[i + 1]
-                    self._noise_i = i + 2
-                meas_row[0] = round(nx) * rx
-                meas_row[1] = round(ny) * ry
-                controller(meas_row, ref_row, wref_row, out=u_row)
-                ux, uy = u_row[0], u_row[1]
-                for i in from_x:
-                    c[i] = ux
-                for i in from_y:
-                    c[i] = uy
-                t0 = d.time
-                step(m, d, nstep)
-                for w in warnings:
-                    if w.number:
-                        self._raise_diverged(t0, nstep)
+            # Every warning counter of MjData, live, against the counts already looked at: one comparison of
+            # two memoryviews (30 ns) finds any new warning, and only then are the fatal ones read (0.4 us).
+            counts = d.warning.number
+            seen = np.zeros_like(counts)
+            counts_now, counts_seen = memoryview(counts), memoryview(seen)
+            noisy, noise, ni = self._noisy, self._noise, self._noise_i
+            t_start, h_tick = d.time, nstep * m.opt.timestep
+            try:
+                for k, (s_row, meas_row, ref_row, wref_row, u_row) in enumerate(rows):
+                    get_state(m, d, s_row, spec)
+                    nx = qi(iqx) * cx
+                    ny = qi(iqy) * cy
+                    if noisy:
+                        if ni >= len(noise):
+                            noise, ni = self._noise_block(), 0
+                        nx += noise[ni]
+                        ny += noise[ni + 1]
+                        ni += 2
+                    meas_row[0] = round(nx) * rx
+                    meas_row[1] = round(ny) * ry
+                    controller(meas_row, ref_row, wref_row, out=u_row)
+                    ux, uy = u_row.tolist()
+                    for i in from_x:
+                        c[i] = ux
+                    for i in from_y:
+                        c[i] = uy
+                    step(m, d, nstep)
+                    if counts_now != counts_seen:
+                        for w in warnings:
+                            if w.number:
+                                self._raise_diverged(t_start + k * h_tick, nstep)
+                        seen[:] = counts  # a warning that is not fatal: not looked at again until another comes
+            finally:
+                self._noise, self._noise_i = noise, ni  # the noise stream goes on from here in the next run
         except SimulationError as exc:
             exc.tick = k
             raise
