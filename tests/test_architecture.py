@@ -1,5 +1,5 @@
 """The layering, read from the tree's imports alone (docs/architecture.md): no circle, nothing imports a floor above
-its own, the loose modules of twin/ are the five the layout allows, and the heavy libraries stay where they belong.
+its own, the loose modules of twin/ are the four the layout allows, and the heavy libraries stay where they belong.
 
 Every import counts, at the top of a module or inside a function (a function-local import is still a dependency).
 """
@@ -27,7 +27,7 @@ FLOORS = (
     ("twin.cli", "twin.__main__"),
     ("twin",),
 )
-LOOSE = {"__init__.py", "__main__.py", "errors.py", "io.py", "api.py"}
+LOOSE = {"__init__.py", "__main__.py", "errors.py", "api.py"}
 SIMULATION = ("twin.machine.sim", "twin.machine.drive", "twin.machine.drivetrain", "twin.machine.mjcf",
               "twin.machine.friction", "twin.machine.linearise", "twin.machine.params", "twin.machine.axis_params")
 

@@ -192,7 +192,7 @@ def test_distinct_names_number_a_repeated_default():
 
 def test_new_run_folders_are_unique_in_one_second_and_latest_is_a_relative_link_to_the_newest(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr("twin.io.run_stamp", lambda: "20250101T000000Z")  # three runs in the same second
+    monkeypatch.setattr("twin.io.outputs.run_stamp", lambda: "20250101T000000Z")  # three runs in the same second
     made = [new_run_folder(Path("logs") / "run") for _ in range(3)]
     assert [p.name for p in made] == ["20250101T000000Z", "20250101T000000Z-2", "20250101T000000Z-3"]
     assert all(p.is_dir() for p in made)

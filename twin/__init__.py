@@ -19,7 +19,7 @@ import importlib
 from typing import Any
 
 from controllers.states import AXES, INPUTS, OUTPUTS, STATES
-from twin.io import TWIN_VERSION as __version__  # noqa: F401 (written once, in twin/io.py)
+from twin.io import TWIN_VERSION as __version__  # noqa: F401 (written once, in twin/io/__init__.py)
 
 # Public name -> the module it lives in (loaded on first access, PEP 562).
 _API = {
