@@ -395,15 +395,15 @@ def test_a_friction_profile_is_refused_where_the_logs_do_not_reach_or_nothing_un
 
 
 def test_the_replay_of_the_logged_command_tells_the_hidden_machine_from_the_start():
-    from twin.measured.calibrate import _ideal_feedback
     from twin.measured.cases import logged_speed, make_case, replay_speed
     from twin.measured.compare import tracking_error_fit
+    from twin.measured.solver import ideal_feedback
 
     params = load_params(gen.PARAMS)
     log, ctrl = read_log(gen.LOG), load_controller_file(gen.CONTROLLER)
     case = make_case(log, ctrl, params, fit_window_s=gen.FIT_WINDOW_S)
     measured = logged_speed(params, case, case.fit_rows)
-    fits = {name: tracking_error_fit(measured, replay_speed(_ideal_feedback(p), case, case.fit_rows))
+    fits = {name: tracking_error_fit(measured, replay_speed(ideal_feedback(p), case, case.fit_rows))
             for name, p in (("truth", gen.truth_params(params)), ("start", params))}
     # Driven by the command it logged (held between the 1 kHz rows), the hidden machine replays its own speed.
     assert min(fits["truth"]) > 95.0 and max(fits["start"]) < 90.0
