@@ -25,7 +25,8 @@ Keys (issue 8):
   the same accuracy against its own run at 10 us and timed beside it.
 - ``reproduce_s`` and its split (identification, design, runs, recording).
 - ``sweep_points_per_s`` at 1 and 2 workers and their ratio (the issue-7
-  grid, 48 runs, through the sweep library with a fresh pool each).
+  grid, 48 runs, through the sweep library with a fresh pool each; best of
+  three interleaved runs of each).
 - ``peak_rss_mb`` of ``twin reproduce`` and of a 100- and a 1,000-point sweep.
 - ``rtf``: simulated seconds per wall second of one closed-loop run (and
   with its metrics).
@@ -259,8 +260,13 @@ def sweep_speed(tmp: Path, params):
 
     spec = sw.spec_from_mapping(GRID)
     ctx = sw.prepare_context(spec, params, sw.prepare_designs(params, spec.controller))
-    t1, _ = _timed_sweep(spec, ctx, tmp, 1)
-    t2, _ = _timed_sweep(spec, ctx, tmp, 2)
+    best = {1: float("inf"), 2: float("inf")}
+    for k in range(3):  # interleaved, best of three each: a drift of the machine's speed hits both alike
+        for w in (1, 2):
+            folder = tmp / f"sweep{k}"
+            folder.mkdir(exist_ok=True)
+            best[w] = min(best[w], _timed_sweep(spec, ctx, folder, w)[0])
+    t1, t2 = best[1], best[2]
     n = spec.n_points
     return {"workers_1": n / t1, "workers_2": n / t2, "ratio": t1 / t2, "points": n}
 
