@@ -129,6 +129,27 @@ def test_every_fatal_mujoco_warning_stops_the_run_in_its_tick(designs, kind):
     assert tw.ticks == 51
 
 
+@pytest.mark.parametrize("kind", _FATAL_WARNINGS, ids=lambda k: mujoco.mjtWarning(k).name)
+def test_the_fused_servo_loop_runs_through_a_warning_that_is_not_fatal_and_stops_at_a_fatal_one(designs, kind,
+                                                                                               monkeypatch):
+    """The plain twin's fused loop (Twin.tick is never called: it would raise here), which looks at the fatal
+    counters only when some warning counter moved: an inertia warning at tick 10 does not stop it, the fatal
+    warning at tick 50 does, in that tick."""
+    def no_generic_tick(self, u_v):
+        raise AssertionError("the generic tick ran: the fused loop was not used")
+
+    monkeypatch.setattr(Twin, "tick", no_generic_tick)
+    p = GantryParams()
+    path = build_path(p, "circle", 2.0)
+    tw = Twin(p, seed=0)
+    inner = _WarnAt(designs.controller("servo-designed").runtime(p), 10, tw, mujoco.mjtWarning.mjWARN_INERTIA)
+    ctrl = _WarnAt(inner, 50, tw, kind)
+    with pytest.raises(SimulationError, match=rf"between t = 0\.0500 s and 0\.0510 s \(MuJoCo warning "
+                                              rf"{mujoco.mjtWarning(kind).name}\).*last good state at t = 0\.0500 s"):
+        run_closed_loop(p, ctrl, path, name="servo-designed", twin=tw)
+    assert tw.data.warning[mujoco.mjtWarning.mjWARN_INERTIA].number == 1 and ctrl.calls == 51
+
+
 # An unstable servo drive: a PI velocity loop of 1e9 A/rad with no current limit to stop it (1e9 A).
 UNSTABLE_DRIVE = {"velocity_integral_gain_a_per_rad": 1e9, "peak_current_a": 1e9}
 # Bristles whose damping (sigma_1 = 1e12 N s/m, applied explicitly once per physics step) no step resolves.
