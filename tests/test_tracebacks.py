@@ -237,7 +237,7 @@ def test_a_file_size_limit_reached_by_the_store_is_one_line_and_a_rerun_finishes
 
 
 def test_the_store_names_other_write_errors_without_claiming_a_full_disk(tmp_path):
-    from twin.engine.store import describe_write_error
+    from twin.engine.db import describe_write_error
 
     db = tmp_path / "s.sqlite"
     assert describe_write_error(OSError(errno.EACCES, "Permission denied"), db) == "Permission denied"

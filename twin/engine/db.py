@@ -18,9 +18,13 @@ format and version, so any other database (or a damaged one: SQLite's
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import hashlib
 import json
 import os
+import resource
+import shutil
 import sqlite3
 import stat
 import time
@@ -208,3 +212,28 @@ def read_store(path: str | Path) -> tuple[dict[str, Any], list[dict[str, Any]]]:
         conn.close()
 
 
+def describe_write_error(exc: BaseException, path: Path) -> str:
+    """What a failed write of ``path`` says, in the user's words: "no space" for a full disk or file-size limit.
+
+    SQLite reports a full disk as "database or disk is full", but a write
+    refused for the process's file-size limit (``ulimit -f``) as a plain
+    "disk I/O error": both are told apart here by what the system says now.
+    """
+    text = str(getattr(exc, "strerror", None) or exc)
+    code = getattr(exc, "errno", None)
+    if code in (errno.ENOSPC, errno.EDQUOT) or "full" in text.lower():
+        return f"no space left on device ({text})"
+    limit = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
+    if code == errno.EFBIG or (isinstance(exc, sqlite3.Error) and limit != resource.RLIM_INFINITY
+                               and _largest_db_file(path) + 65536 >= limit):
+        return f"no space: the file-size limit of this process (ulimit -f, {limit} bytes) is reached ({text})"
+    folder = path.parent if str(path.parent) else Path(".")
+    with contextlib.suppress(OSError):
+        if isinstance(exc, sqlite3.Error) and shutil.disk_usage(folder).free < 1 << 20:
+            return f"no space left on device ({text})"
+    return text
+
+
+def _largest_db_file(db: Path) -> int:
+    sizes = [st.st_size for st in (lstat_or_none(db.with_name(db.name + s)) for s in ("", "-wal", "-journal")) if st]
+    return max(sizes, default=0)
