@@ -151,12 +151,6 @@ class SpeedEstimator:
         return out
 
 
-def _floats(pair: Any) -> tuple[float, float]:
-    """Any pair of numbers (a sequence of two) as two floats."""
-    a, b = pair
-    return float(a), float(b)
-
-
 class _Clamped:
     """What every runtime loop commanding volts shares: its period, its limit and the clamped output.
 
@@ -331,8 +325,8 @@ class StateFeedback(_Runtime):
             th_x, th_y = theta_meas_rad.tolist()
             r_x, r_y = theta_ref_rad.tolist()
         except AttributeError:  # any other pair of numbers
-            th_x, th_y = _floats(theta_meas_rad)
-            r_x, r_y = _floats(theta_ref_rad)
+            th_x, th_y = map(float, theta_meas_rad)
+            r_x, r_y = map(float, theta_ref_rad)
         w_x, w_y = self._est.update(th_x, th_y)
         (k0, k1, k2, k3), (k4, k5, k6, k7) = self._k
         (n0, n1), (n2, n3) = self._n
