@@ -32,6 +32,7 @@ from controllers.design.checks import check_shape
 from controllers.design.designs import StateFeedbackDesign
 from controllers.design.gains import SERVO_GAIN_NAMES, AxisServoGains, ServoGains
 from controllers.errors import DesignError
+from controllers.speed import SpeedEstimator, positive
 from controllers.states import STATES
 
 __all__ = ["SpeedEstimator", "StateFeedback", "ServoLoop"]
@@ -42,113 +43,11 @@ _I_WY = STATES.index("omega_y")
 _I_TY = STATES.index("theta_y")
 
 
-def _positive(name: str, value: Any, unit: str, allow_inf: bool = False) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise DesignError(f"{name} must be a number in {unit}; got {value!r}") from None
-    if not (v > 0.0 and (allow_inf or math.isfinite(v))):
-        bound = "> 0" if allow_inf else "finite and > 0"
-        raise DesignError(f"{name} must be {bound} {unit}; got {value!r}")
-    return v
-
-
 def _pair_nonneg(name: str, value: Any, unit: str) -> tuple[float, float]:
     arr = check_shape(name, value, (2,))
     if np.iscomplexobj(arr) or np.any(arr < 0.0):
         raise DesignError(f"{name} must be two values >= 0 {unit} (x, y); got {arr.tolist()}")
     return float(arr[0]), float(arr[1])
-
-
-class SpeedEstimator:
-    """Motor speeds of both axes from their measured angles.
-
-    est = SpeedEstimator(servo_period_s, cutoff_hz=None)
-
-    Parameters
-    ----------
-    servo_period_s : float
-        Servo period T, s.
-    cutoff_hz : float or None, optional
-        Cutoff of a first-order low-pass on the difference, Hz, below the
-        Nyquist frequency ``1 / (2 T)``. Default None: no filter.
-
-    Notes
-    -----
-    ``omega_raw[k] = (theta[k] - theta[k-1]) / T`` (backward difference); on
-    the first tick after construction or :meth:`reset` there is no previous
-    angle and the estimate is 0 (the machine starts at rest). The filter is
-    the pole-matched discretisation of ``1 / (tau s + 1)``, ``tau = 1 / (2 pi
-    f_c)``: ``omega[k] = omega[k-1] + a (omega_raw[k] - omega[k-1])`` with
-    ``a = 1 - exp(-2 pi f_c T)``, starting from 0. With an encoder of
-    resolution ``q`` rad the raw estimate moves in steps of ``q / T``.
-
-    Example
-    -------
-    >>> est = SpeedEstimator(1e-3)
-    >>> _ = est(np.array([0.0, 0.0]))
-    >>> est(np.array([0.002, -0.001])).round(6).tolist()
-    [2.0, -1.0]
-    """
-
-    __slots__ = ("_T", "_inv_T", "_alpha", "_cutoff_hz", "_first", "_th_x", "_th_y", "_w_x", "_w_y")
-
-    def __init__(self, servo_period_s: float, cutoff_hz: float | None = None) -> None:
-        self._T = _positive("servo_period_s", servo_period_s, "s")
-        self._inv_T = 1.0 / self._T
-        if cutoff_hz is None:
-            self._cutoff_hz = None
-            self._alpha = 1.0
-        else:
-            fc = _positive("speed_cutoff_hz", cutoff_hz, "Hz")
-            nyquist = 0.5 / self._T
-            if fc >= nyquist:
-                raise DesignError(
-                    f"speed_cutoff_hz must be below the Nyquist frequency {nyquist:g} Hz of the servo rate; got {fc:g}"
-                )
-            self._cutoff_hz = fc
-            self._alpha = 1.0 - math.exp(-2.0 * math.pi * fc * self._T)
-        self.reset()
-
-    @property
-    def servo_period_s(self) -> float:
-        """Servo period T, s."""
-        return self._T
-
-    @property
-    def cutoff_hz(self) -> float | None:
-        """Low-pass cutoff, Hz, or None when unfiltered."""
-        return self._cutoff_hz
-
-    def reset(self) -> None:
-        """Forget the previous angle and the filter state."""
-        self._first = True
-        self._th_x = self._th_y = 0.0
-        self._w_x = self._w_y = 0.0
-
-    def update(self, theta_x_rad: float, theta_y_rad: float) -> tuple[float, float]:
-        """One tick on plain floats; returns ``(omega_x, omega_y)`` in rad/s."""
-        if self._first:
-            self._first = False
-            raw_x = raw_y = 0.0
-        else:
-            raw_x = (theta_x_rad - self._th_x) * self._inv_T
-            raw_y = (theta_y_rad - self._th_y) * self._inv_T
-        self._th_x = theta_x_rad
-        self._th_y = theta_y_rad
-        a = self._alpha
-        self._w_x += a * (raw_x - self._w_x)
-        self._w_y += a * (raw_y - self._w_y)
-        return self._w_x, self._w_y
-
-    def __call__(self, theta_rad: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """One tick: measured angles (2,) rad -> speed estimates (2,) rad/s."""
-        w_x, w_y = self.update(float(theta_rad[0]), float(theta_rad[1]))
-        if out is None:
-            return np.array((w_x, w_y))
-        out[0] = w_x
-        out[1] = w_y
-        return out
 
 
 class _Clamped:
@@ -179,6 +78,22 @@ class _Clamped:
         return out
 
 
+def _out(u_x: float, u_y: float, out: np.ndarray | None) -> np.ndarray:
+    """Two commands as a new array, or written into ``out``."""
+    if out is None:
+        return np.array((u_x, u_y))
+    out[0] = u_x
+    out[1] = u_y
+    return out
+
+
+def _omega_ref(omega_ref_rad_s: Any) -> tuple[float, float]:
+    """The reference speeds as floats (0 for None: no speed reference)."""
+    if omega_ref_rad_s is None:
+        return 0.0, 0.0
+    return float(omega_ref_rad_s[0]), float(omega_ref_rad_s[1])
+
+
 class _Runtime(_Clamped):
     """What both controllers share: period and limit (checked here), speed estimate, friction feed-forward."""
 
@@ -200,14 +115,16 @@ class _Runtime(_Clamped):
             raise DesignError(f"u_limit_v must be > 0 V; got {u_limit_v!r}")
         self._lim = lim
         self._ff_x, self._ff_y = _pair_nonneg("friction_ff_v", friction_ff_v, "V")
-        self._inv_smooth = 1.0 / _positive("ff_smooth_rad_s", ff_smooth_rad_s, "rad/s")
+        self._inv_smooth = 1.0 / positive("ff_smooth_rad_s", ff_smooth_rad_s, "rad/s")
 
     def _ff(self, omega_ref_rad_s: Any) -> tuple[float, float, float, float]:
         """Reference speeds and the friction feed-forward, as floats."""
         if omega_ref_rad_s is None:
             return 0.0, 0.0, 0.0, 0.0
-        wr_x = float(omega_ref_rad_s[0])
-        wr_y = float(omega_ref_rad_s[1])
+        return self._ff_of(float(omega_ref_rad_s[0]), float(omega_ref_rad_s[1]))
+
+    def _ff_of(self, wr_x: float, wr_y: float) -> tuple[float, float, float, float]:
+        """The reference speeds (floats) and their friction feed-forward."""
         ff_x = self._ff_x * math.tanh(wr_x * self._inv_smooth) if self._ff_x else 0.0
         ff_y = self._ff_y * math.tanh(wr_y * self._inv_smooth) if self._ff_y else 0.0
         return wr_x, wr_y, ff_x, ff_y
@@ -327,16 +244,33 @@ class StateFeedback(_Runtime):
         except AttributeError:  # any other pair of numbers
             th_x, th_y = map(float, theta_meas_rad)
             r_x, r_y = map(float, theta_ref_rad)
+        if (self._ff_x or self._ff_y) and omega_ref_rad_s is not None:  # the speeds enter only the feed-forward
+            u = self.step_floats(th_x, th_y, r_x, r_y, float(omega_ref_rad_s[0]), float(omega_ref_rad_s[1]))
+        else:
+            u = self.step_floats(th_x, th_y, r_x, r_y)
+        if out is None:
+            return np.array(u)
+        out[0], out[1] = u
+        return out
+
+    def step_floats(self, th_x: float, th_y: float, r_x: float, r_y: float, wr_x: float = 0.0,
+                    wr_y: float = 0.0) -> tuple[float, float]:
+        """One tick on plain floats, what the closed loop's fused path calls: measured angles, reference
+        angles (rad) and reference speeds (rad/s) in, the clamped commands ``(u_x, u_y)`` (V) out."""
         w_x, w_y = self._est.update(th_x, th_y)
         (k0, k1, k2, k3), (k4, k5, k6, k7) = self._k
         (n0, n1), (n2, n3) = self._n
         u_x = n0 * r_x + n1 * r_y - (k0 * w_x + k1 * th_x + k2 * w_y + k3 * th_y)
         u_y = n2 * r_x + n3 * r_y - (k4 * w_x + k5 * th_x + k6 * w_y + k7 * th_y)
         if self._ff_x or self._ff_y:  # the feed-forward, when there is one
-            _, _, ff_x, ff_y = self._ff(omega_ref_rad_s)
+            _, _, ff_x, ff_y = self._ff_of(wr_x, wr_y)
             u_x += ff_x
             u_y += ff_y
-        return self._emit(u_x, u_y, out)
+        lim = self._lim
+        return (lim if u_x > lim else (-lim if u_x < -lim else u_x),
+                lim if u_y > lim else (-lim if u_y < -lim else u_y))
+
+    _floats_call = __call__  # the __call__ that step_floats stands for (a subclass's own __call__ is called)
 
 
 def _axis_gains(name: str, gains: Any) -> tuple[float, float, float, float, float]:
@@ -483,15 +417,24 @@ class ServoLoop(_Runtime):
         omega_ref_rad_s: np.ndarray | None = None,
         out: np.ndarray | None = None,
     ) -> np.ndarray:
-        th_x = float(theta_meas_rad[0])
-        th_y = float(theta_meas_rad[1])
-        e_x = float(theta_ref_rad[0]) - th_x
-        e_y = float(theta_ref_rad[1]) - th_y
+        wr_x, wr_y = _omega_ref(omega_ref_rad_s)
+        return _out(*self.step_floats(float(theta_meas_rad[0]), float(theta_meas_rad[1]), float(theta_ref_rad[0]),
+                                      float(theta_ref_rad[1]), wr_x, wr_y), out)
+
+    def step_floats(self, th_x: float, th_y: float, r_x: float, r_y: float, wr_x: float = 0.0,
+                    wr_y: float = 0.0) -> tuple[float, float]:
+        """One tick on plain floats (as :meth:`StateFeedback.step_floats`): the clamped commands, V."""
+        e_x = r_x - th_x
+        e_y = r_y - th_y
         w_x, w_y = self._est.update(th_x, th_y)
-        wr_x, wr_y, ff_x, ff_y = self._ff(omega_ref_rad_s)
+        _, _, ff_x, ff_y = self._ff_of(wr_x, wr_y)
         gx, gy = self._g
         u_x, self._s_x = self._axis(gx, e_x, self._e_x, self._s_x, w_x, wr_x, ff_x)
         u_y, self._s_y = self._axis(gy, e_y, self._e_y, self._s_y, w_y, wr_y, ff_y)
         self._e_x, self._e_y = e_x, e_y
         self._first = False
-        return self._emit(u_x, u_y, out)
+        lim = self._lim
+        return (lim if u_x > lim else (-lim if u_x < -lim else u_x),
+                lim if u_y > lim else (-lim if u_y < -lim else u_y))
+
+    _floats_call = __call__  # as StateFeedback's

@@ -23,6 +23,7 @@ from twin.errors import SimulationError, TwinError
 from twin.loop.closedloop import run_closed_loop
 from twin.loop.lineartwin import sampled_loop_poles
 from twin.loop.registry import CONTROLLERS, Design, loop_stability
+from twin.machine import ticks
 from twin.machine.params import GantryParams
 from twin.machine.sim import _FATAL_WARNINGS, Twin
 from twin.paths import step_path
@@ -129,12 +130,36 @@ def test_every_fatal_mujoco_warning_stops_the_run_in_its_tick(designs, kind):
     assert tw.ticks == 51
 
 
+def _warning_on_floats(base, tw, events):
+    """``base`` (a runtime controller with ``step_floats``) made to raise MuJoCo's warning counter ``kind`` at
+    each tick ``k`` of ``events`` (k, kind) inside its ``step_floats``: the fused loop on floats runs it."""
+
+    class WarnOnFloats(type(base)):
+        calls = 0
+
+        def reset(self):
+            super().reset()
+            self.calls = 0
+
+        def step_floats(self, *args):
+            for k, kind in events:
+                if self.calls == k:
+                    tw.data.warning[kind].number += 1
+            self.calls += 1
+            return super().step_floats(*args)
+
+    base.__class__ = WarnOnFloats
+    return base
+
+
+@pytest.mark.parametrize("loop", ["arrays", "floats"])
 @pytest.mark.parametrize("kind", _FATAL_WARNINGS, ids=lambda k: mujoco.mjtWarning(k).name)
 def test_the_fused_servo_loop_runs_through_a_warning_that_is_not_fatal_and_stops_at_a_fatal_one(designs, kind,
-                                                                                               monkeypatch):
-    """The plain twin's fused loop (Twin.tick is never called: it would raise here), which looks at the fatal
-    counters only when some warning counter moved: an inertia warning at tick 10 does not stop it, the fatal
-    warning at tick 50 does, in that tick."""
+                                                                                               loop, monkeypatch):
+    """The plain twin's fused loops (Twin.tick is never called: it would raise here), on arrays (a wrapping
+    controller) and on floats (the runtime loop's own step_floats), which look at the fatal counters only
+    when some warning counter moved: an inertia warning at tick 10 does not stop them, the fatal warning at
+    tick 50 does, in that tick."""
     def no_generic_tick(self, u_v):
         raise AssertionError("the generic tick ran: the fused loop was not used")
 
@@ -142,12 +167,58 @@ def test_the_fused_servo_loop_runs_through_a_warning_that_is_not_fatal_and_stops
     p = GantryParams()
     path = build_path(p, "circle", 2.0)
     tw = Twin(p, seed=0)
-    inner = _WarnAt(designs.controller("servo-designed").runtime(p), 10, tw, mujoco.mjtWarning.mjWARN_INERTIA)
-    ctrl = _WarnAt(inner, 50, tw, kind)
+    base = designs.controller("servo-designed").runtime(p)
+    if loop == "arrays":
+        ctrl = _WarnAt(_WarnAt(base, 10, tw, mujoco.mjtWarning.mjWARN_INERTIA), 50, tw, kind)
+    else:
+        ctrl = _warning_on_floats(base, tw, [(10, mujoco.mjtWarning.mjWARN_INERTIA), (50, kind)])
     with pytest.raises(SimulationError, match=rf"between t = 0\.0500 s and 0\.0510 s \(MuJoCo warning "
                                               rf"{mujoco.mjtWarning(kind).name}\).*last good state at t = 0\.0500 s"):
         run_closed_loop(p, ctrl, path, name="servo-designed", twin=tw)
     assert tw.data.warning[mujoco.mjtWarning.mjWARN_INERTIA].number == 1 and ctrl.calls == 51
+
+
+@pytest.mark.parametrize("name", ["pole-placement", "servo-designed"])
+def test_the_loop_on_floats_repeats_the_loop_on_arrays_and_the_generic_one_bit_for_bit(designs, name, monkeypatch):
+    """One run, three loops: the fused one on floats (the runtime controller's step_floats), the fused one
+    on arrays (a subclass with its own __call__, which is then what runs) and the generic one (a Twin
+    subclass with its own tick). Encoder noise is on: its stream is drawn alike in all three."""
+    p = GantryParams()
+    path = build_path(p, "circle", 2.0)
+    calls = {"floats": 0, "call": 0}
+    base_cls = type(designs.controller(name).runtime(p))
+
+    class CountFloats(base_cls):
+        def step_floats(self, *args):
+            calls["floats"] += 1
+            return super().step_floats(*args)
+
+    class OwnCall(base_cls):
+        def __call__(self, *args, **kw):
+            calls["call"] += 1
+            return super().__call__(*args, **kw)
+
+    class OwnTick(Twin):
+        def tick(self, u_v):
+            super().tick(u_v)
+
+    def not_this_loop(*args):
+        raise AssertionError("the fused loop on arrays ran for a controller with step_floats")
+
+    runs = {}
+    for label, cls, tw in (("floats", CountFloats, Twin(p, seed=3)), ("arrays", OwnCall, Twin(p, seed=3)),
+                           ("generic", base_cls, OwnTick(p, seed=3))):
+        ctrl = designs.controller(name).runtime(p)
+        ctrl.__class__ = cls
+        with monkeypatch.context() as mp:
+            if label == "floats":
+                mp.setattr(ticks, "_fused", not_this_loop)
+            runs[label] = run_closed_loop(p, ctrl, path, name=name, twin=tw)
+    assert calls == {"floats": path.n_samples, "call": path.n_samples}
+    for label in ("arrays", "generic"):
+        for field in ("xy_m", "theta_rad", "theta_meas_rad", "omega_rad_s", "u_v", "u_demand_v", "carriage_m"):
+            np.testing.assert_array_equal(getattr(runs[label], field), getattr(runs["floats"], field), err_msg=field)
+    assert np.ptp(runs["floats"].theta_meas_rad - runs["floats"].theta_rad) > 0  # the noise and counts were read
 
 
 # An unstable servo drive: a PI velocity loop of 1e9 A/rad with no current limit to stop it (1e9 A).

@@ -30,6 +30,7 @@ from twin.machine.mjcf import (
     build_model,
 )
 from twin.machine.params import GantryParams
+from twin.machine.ticks import run_ticks
 
 _FATAL_WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQACC,
@@ -351,70 +352,15 @@ class Twin:
         ``theta_meas`` (N, 2) the feedback the controller saw, of ``u_demand`` (N, 2) what it asked for, in
         the order of :meth:`read_feedback` then :meth:`tick` (the same numbers bit for bit). The common machine
         (motor encoders, no tick plan, static friction) runs a fused loop with no call but the controller's
-        and MuJoCo's per tick; the others, and a subclass that overrides them, call :meth:`read_feedback`
-        and :meth:`tick`. A
-        :class:`SimulationError` carries the tick it happened in as ``exc.tick``.
+        and MuJoCo's per tick (on plain floats for a controller with ``step_floats``); the others, and a
+        subclass that overrides them, call :meth:`read_feedback` and :meth:`tick`
+        (:mod:`twin.machine.ticks`). A :class:`SimulationError` carries the tick it happened in as
+        ``exc.tick``.
         """
-        m, d = self.model, self.data
-        spec = mujoco.mjtState.mjSTATE_QPOS | mujoco.mjtState.mjSTATE_QVEL
-        get_state = mujoco.mj_getState
-        rows = zip(state_log, theta_meas, theta_ref_rad, omega_ref_rad_s, u_demand)
-        k = 0
-        try:
-            cls = type(self)
-            if (self._plan is not None or self._friction_dynamic or any(self._scale)
-                    or cls.tick is not Twin.tick or cls.read_feedback is not Twin.read_feedback):  # a subclass's own
-                read, tick = self.read_feedback, self.tick
-                for k, (s_row, meas_row, ref_row, wref_row, u_row) in enumerate(rows):
-                    get_state(m, d, s_row, spec)
-                    controller(read(meas_row), ref_row, wref_row, out=u_row)
-                    tick(u_row)
-                return
-            # The fused loop: read_feedback's motor-encoder branch and tick's plain branch, inlined.
-            qi = d.qpos.item
-            c = self._ctrl_view
-            iqx, iqy = self._iqx, self._iqy
-            cx, cy = self._fb_counts
-            rx, ry = self._fb_rad_per_count
-            from_x, from_y = self._from_x, self._from_y
-            warnings, nstep, step = self._warning_stats, self._nstep, mujoco.mj_step
-            # Every warning counter of MjData, live, against the counts already looked at: one comparison of
-            # two memoryviews (30 ns) finds any new warning, and only then are the fatal ones read (0.4 us).
-            counts = d.warning.number
-            seen = np.zeros_like(counts)
-            counts_now, counts_seen = memoryview(counts), memoryview(seen)
-            noisy, noise, ni = self._noisy, self._noise, self._noise_i
-            t_start, h_tick = d.time, nstep * m.opt.timestep
-            try:
-                for k, (s_row, meas_row, ref_row, wref_row, u_row) in enumerate(rows):
-                    get_state(m, d, s_row, spec)
-                    nx = qi(iqx) * cx
-                    ny = qi(iqy) * cy
-                    if noisy:
-                        if ni >= len(noise):
-                            noise, ni = self._noise_block(), 0
-                        nx += noise[ni]
-                        ny += noise[ni + 1]
-                        ni += 2
-                    meas_row[0] = round(nx) * rx
-                    meas_row[1] = round(ny) * ry
-                    controller(meas_row, ref_row, wref_row, out=u_row)
-                    ux, uy = u_row.tolist()
-                    for i in from_x:
-                        c[i] = ux
-                    for i in from_y:
-                        c[i] = uy
-                    step(m, d, nstep)
-                    if counts_now != counts_seen:
-                        for w in warnings:
-                            if w.number:
-                                self._raise_diverged(t_start + k * h_tick, nstep)
-                        seen[:] = counts  # a warning that is not fatal: not looked at again until another comes
-            finally:
-                self._noise, self._noise_i = noise, ni  # the noise stream goes on from here in the next run
-        except SimulationError as exc:
-            exc.tick = k
-            raise
+        cls = type(self)
+        generic = (self._plan is not None or self._friction_dynamic or any(self._scale)
+                   or cls.tick is not Twin.tick or cls.read_feedback is not Twin.read_feedback)  # a subclass's own
+        run_ticks(self, generic, controller, theta_ref_rad, omega_ref_rad_s, state_log, theta_meas, u_demand)
 
     def _noise_block(self) -> list[float]:
         """The next block of encoder noise, counts: x and y of each tick, flat (floats only: the garbage

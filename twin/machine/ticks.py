@@ -1,0 +1,178 @@
+"""The servo ticks' loops: per tick the feedback read, the controller called, its command held one period.
+
+run_ticks(tw, generic, controller, theta_ref_rad, omega_ref_rad_s, state_log, theta_meas, u_demand)
+
+:meth:`twin.machine.sim.Twin.run_ticks` is this function. Three loops, the same numbers bit for bit
+(:meth:`Twin.read_feedback` then :meth:`Twin.tick`, in that order, every tick):
+
+- **generic**: a machine with a tick plan, dynamic friction or linear scales, or a :class:`Twin` subclass
+  with its own ``read_feedback``/``tick``, calls them;
+- **fused**: the common machine (motor encoders, static friction) with the two inlined;
+- **fused on floats**: the same, for a controller with ``step_floats`` (the runtime state feedback and
+  servo loop): the controller takes and returns plain floats, the references are one list made before the
+  loop, and the feedback and commands are logged as flat lists of floats and written to their arrays after it.
+
+The fused loops log the state as the bytes of ``qpos`` and ``qvel`` (two ``tobytes`` calls, 0.2 us,
+where ``mj_getState`` into a row costs 0.5-0.7 us through the bindings) and write ``state_log`` after the
+loop; on an error the rows up to the failing tick are written first, so the caller can read them.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from twin.errors import SimulationError
+
+__all__ = ["run_ticks"]
+
+
+def run_ticks(tw, generic: bool, controller, theta_ref_rad: np.ndarray, omega_ref_rad_s: np.ndarray,
+              state_log: np.ndarray, theta_meas: np.ndarray, u_demand: np.ndarray) -> None:
+    """The loop of :meth:`twin.machine.sim.Twin.run_ticks` (which documents it); ``generic`` when the twin
+    needs its own ``read_feedback`` and ``tick`` called."""
+    fast = getattr(controller, "step_floats", None)
+    if fast is not None and getattr(type(controller), "_floats_call", None) is not type(controller).__call__:
+        fast = None  # a subclass with its own __call__: that is what is called
+    tick = [0]  # the tick being run, for the error
+    try:
+        if generic:
+            _generic(tw, controller, theta_ref_rad, omega_ref_rad_s, state_log, theta_meas, u_demand, tick)
+        elif fast is not None:
+            _fused_floats(tw, fast, theta_ref_rad, omega_ref_rad_s, state_log, theta_meas, u_demand, tick)
+        else:
+            _fused(tw, controller, theta_ref_rad, omega_ref_rad_s, state_log, theta_meas, u_demand, tick)
+    except SimulationError as exc:
+        exc.tick = tick[0]
+        raise
+
+
+def _generic(tw, controller, theta_ref, omega_ref, state_log, theta_meas, u_demand, tick) -> None:
+    m, d = tw.model, tw.data
+    spec = mujoco.mjtState.mjSTATE_QPOS | mujoco.mjtState.mjSTATE_QVEL
+    get_state, read, step = mujoco.mj_getState, tw.read_feedback, tw.tick
+    for k, (s_row, meas_row, ref_row, wref_row, u_row) in enumerate(
+            zip(state_log, theta_meas, theta_ref, omega_ref, u_demand)):
+        tick[0] = k
+        get_state(m, d, s_row, spec)
+        controller(read(meas_row), ref_row, wref_row, out=u_row)
+        step(u_row)
+
+
+class _States:
+    """The state at each tick as bytes (qpos then qvel), written into ``state_log``'s rows at the end."""
+
+    def __init__(self, d: mujoco.MjData, state_log: np.ndarray) -> None:
+        self.chunks: list[bytes] = []
+        self.add = self.chunks.append
+        self.qpos, self.qvel = d.qpos.tobytes, d.qvel.tobytes  # live views: MjData's buffers never move
+        self.log = state_log
+
+    def write(self) -> None:
+        if self.chunks:
+            rows = np.frombuffer(b"".join(self.chunks), dtype=np.float64).reshape(-1, self.log.shape[1])
+            self.log[:len(rows)] = rows
+
+
+class _Warnings:
+    """Every warning counter of MjData, live, against the counts already looked at: one comparison of two
+    memoryviews (30 ns) finds any new warning, and only then are the fatal ones read (0.4 us)."""
+
+    def __init__(self, tw) -> None:
+        counts = tw.data.warning.number
+        self.counts, self.seen = counts, np.zeros_like(counts)
+        self.now, self.before = memoryview(counts), memoryview(self.seen)
+        self.t_start, self.h_tick = tw.data.time, tw._nstep * tw.model.opt.timestep
+
+    def check(self, tw, k: int) -> None:
+        for w in tw._warning_stats:
+            if w.number:
+                tw._raise_diverged(self.t_start + k * self.h_tick, tw._nstep)
+        self.seen[:] = self.counts  # a warning that is not fatal: not looked at again until another comes
+
+
+def _fused_floats(tw, fast, theta_ref, omega_ref, state_log, theta_meas, u_demand, tick) -> None:
+    m, d = tw.model, tw.data
+    q, c = memoryview(d.qpos), memoryview(tw._ctrl_view)  # item access on these: 40 ns, numpy's 70-90
+    iqx, iqy = tw._iqx, tw._iqy
+    cx, cy = tw._fb_counts
+    rx, ry = tw._fb_rad_per_count
+    from_x, from_y, nstep, step = tw._from_x, tw._from_y, tw._nstep, mujoco.mj_step
+    noisy, noise, ni = tw._noisy, tw._noise, tw._noise_i
+    states, warn = _States(d, state_log), _Warnings(tw)
+    add_state, qpos, qvel, now, before = states.add, states.qpos, states.qvel, warn.now, warn.before
+    meas_log, u_log = [], []  # flat: x, y of each tick (a list of floats converts 2.5 times faster than of tuples)
+    add_meas, add_u = meas_log.append, u_log.append
+    refs = iter(np.hstack((theta_ref, omega_ref)).ravel().tolist())
+    try:
+        for r_x, r_y, wr_x, wr_y in zip(refs, refs, refs, refs):
+            add_state(qpos())
+            add_state(qvel())
+            nx = q[iqx] * cx
+            ny = q[iqy] * cy
+            if noisy:
+                if ni >= len(noise):
+                    noise, ni = tw._noise_block(), 0
+                nx += noise[ni]
+                ny += noise[ni + 1]
+                ni += 2
+            mx = round(nx) * rx
+            my = round(ny) * ry
+            add_meas(mx)
+            add_meas(my)
+            ux, uy = fast(mx, my, r_x, r_y, wr_x, wr_y)
+            add_u(ux)
+            add_u(uy)
+            for i in from_x:
+                c[i] = ux
+            for i in from_y:
+                c[i] = uy
+            step(m, d, nstep)
+            if now != before:
+                warn.check(tw, len(u_log) // 2 - 1)
+    finally:
+        tw._noise, tw._noise_i = noise, ni  # the noise stream goes on from here in the next run
+        tick[0] = max(len(u_log) // 2 - 1, 0)
+        states.write()
+        theta_meas[:len(meas_log) // 2] = np.array(meas_log).reshape(-1, 2)
+        u_demand[:len(u_log) // 2] = np.array(u_log).reshape(-1, 2)
+
+
+def _fused(tw, controller, theta_ref, omega_ref, state_log, theta_meas, u_demand, tick) -> None:
+    m, d = tw.model, tw.data
+    q, c = memoryview(d.qpos), memoryview(tw._ctrl_view)  # item access on these: 40 ns, numpy's 70-90
+    iqx, iqy = tw._iqx, tw._iqy
+    cx, cy = tw._fb_counts
+    rx, ry = tw._fb_rad_per_count
+    from_x, from_y, nstep, step = tw._from_x, tw._from_y, tw._nstep, mujoco.mj_step
+    noisy, noise, ni = tw._noisy, tw._noise, tw._noise_i
+    states, warn = _States(d, state_log), _Warnings(tw)
+    add_state, qpos, qvel, now, before = states.add, states.qpos, states.qvel, warn.now, warn.before
+    k = 0
+    try:
+        for k, (meas_row, ref_row, wref_row, u_row) in enumerate(zip(theta_meas, theta_ref, omega_ref, u_demand)):
+            add_state(qpos())
+            add_state(qvel())
+            nx = q[iqx] * cx
+            ny = q[iqy] * cy
+            if noisy:
+                if ni >= len(noise):
+                    noise, ni = tw._noise_block(), 0
+                nx += noise[ni]
+                ny += noise[ni + 1]
+                ni += 2
+            meas_row[0] = round(nx) * rx
+            meas_row[1] = round(ny) * ry
+            controller(meas_row, ref_row, wref_row, out=u_row)
+            ux, uy = u_row.tolist()
+            for i in from_x:
+                c[i] = ux
+            for i in from_y:
+                c[i] = uy
+            step(m, d, nstep)
+            if now != before:
+                warn.check(tw, k)
+    finally:
+        tw._noise, tw._noise_i = noise, ni
+        tick[0] = k
+        states.write()
