@@ -53,8 +53,6 @@ from mujoco import rollout
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-from scipy_twin import run_scipy_twin  # noqa: E402
-
 from twin.api import build_path  # noqa: E402
 from twin.loop.closedloop import run_closed_loop  # noqa: E402
 from twin.loop.registry import Design  # noqa: E402
@@ -158,6 +156,8 @@ def vs_scipy(params, designs, target_um: float = TARGET_UM):
     The compliant twin is measured the same way against its own fine run, and timed against the same
     peer (which has no compliance: the rigid model is the equal-model comparison).
     """
+    from scipy_twin import run_scipy_twin  # here, not at the top: the sweep's spawned workers import this module
+
     um = lambda a, b: float(np.max(np.abs(a - b))) * 1e6  # noqa: E731
     out = {"target_um": target_um}
     for label, rigid in (("rigid", True), ("compliant", False)):

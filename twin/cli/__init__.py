@@ -11,11 +11,17 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import os
 import sys
 import warnings
 from typing import Any, Callable
 
-from twin.cli.common import EXIT_BAD_INPUT, Parser, write_stdout
+# The command line never renders with MuJoCo (its viewer is Rerun's, in a browser). Unless the user chose a GL
+# backend, MuJoCo's is left out: at import it looks for libglfw (30 ms a process, and in every worker process a
+# sweep or study spawns, which inherit this).
+os.environ.setdefault("MUJOCO_GL", "disable")
+
+from twin.cli.common import EXIT_BAD_INPUT, Parser, write_stdout  # noqa: E402
 from twin.errors import TwinError
 from twin.loop.errors import USER_ERRORS
 from twin.machine.params import ParamsWarning

@@ -48,6 +48,8 @@ def _exit_with_parent(parent_pid: int, period_s: float = 0.5) -> None:
 def _worker_init(parent_pid: int, setup: Callable[[], None] | None = None) -> None:
     # Ctrl-C goes to the whole process group: only the parent handles it (it cancels and saves).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # A worker never renders: MuJoCo, imported after this, skips its GL setup (the look-up of libglfw, 30 ms).
+    os.environ.setdefault("MUJOCO_GL", "disable")
     threading.Thread(target=_exit_with_parent, args=(parent_pid,), daemon=True, name="exit-with-parent").start()
     if setup is not None:  # the caller's own (the twin's: MuJoCo's warnings silenced, its counters read instead)
         setup()
