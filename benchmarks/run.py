@@ -26,7 +26,8 @@ Keys (issue 8):
 - ``reproduce_s`` and its split (identification, design, runs, recording).
 - ``sweep_points_per_s`` at 1 and 2 workers and their ratio (the issue-7
   grid, 48 runs, through the sweep library with a fresh pool each; best of
-  three interleaved runs of each).
+  three interleaved runs of each), wall to wall and steady (once the first
+  row arrived: without the pool's start-up).
 - ``peak_rss_mb`` of ``twin reproduce`` and of a 100- and a 1,000-point sweep.
 - ``rtf``: simulated seconds per wall second of one closed-loop run (and
   with its metrics).
@@ -253,22 +254,34 @@ def sweep_grid(points: int):
 
 
 def sweep_speed(tmp: Path, params):
-    """The issue's 48-point grid through the sweep library, 1 and 2 workers (pool start-up included)."""
-    from sweep_scaling import GRID, _timed_sweep
+    """The issue's 48-point grid through the sweep library, 1 and 2 workers (pool start-up included).
+
+    ``ratio`` is of the wall times (each a fresh pool: the spawn, the workers' imports and the shutdown are
+    in it); ``ratio_steady`` of the rates once the first row arrived (the rows after the first over the time
+    since it, by the progress callback's clock), what a pool kept across a study's chunks sees.
+    """
+    from sweep_scaling import GRID
 
     from twin import sweep as sw
 
     spec = sw.spec_from_mapping(GRID)
     ctx = sw.prepare_context(spec, params, sw.prepare_designs(params, spec.controller))
     best = {1: float("inf"), 2: float("inf")}
+    steady = {1: 0.0, 2: 0.0}
     for k in range(3):  # interleaved, best of three each: a drift of the machine's speed hits both alike
         for w in (1, 2):
             folder = tmp / f"sweep{k}"
             folder.mkdir(exist_ok=True)
-            best[w] = min(best[w], _timed_sweep(spec, ctx, folder, w)[0])
+            rows: list[float] = []
+            t0 = time.perf_counter()
+            sw.run_sweep(spec, ctx, folder / f"w{w}.parquet", workers=w,
+                         progress=lambda done, total, row: rows.append(time.perf_counter()) if row else None)
+            best[w] = min(best[w], time.perf_counter() - t0)
+            steady[w] = max(steady[w], (len(rows) - 1) / (rows[-1] - rows[0]))
     t1, t2 = best[1], best[2]
     n = spec.n_points
-    return {"workers_1": n / t1, "workers_2": n / t2, "ratio": t1 / t2, "points": n}
+    return {"workers_1": n / t1, "workers_2": n / t2, "ratio": t1 / t2, "points": n,
+            "steady_workers_1": steady[1], "steady_workers_2": steady[2], "ratio_steady": steady[2] / steady[1]}
 
 
 def main(argv=None) -> int:
@@ -331,7 +344,7 @@ def _table(res) -> None:
         ("vs_scipy rigid (goal >= 10)", f"{s['ratio']:.1f}", f"twin {s['rigid']['twin_s']:.3f} s at h = {s['rigid']['twin_step_s'] * 1e3:g} ms ({s['rigid']['twin_error_um']:.2f} um), SciPy {s['scipy_s']:.3f} s with {s['rigid']['scipy_solver']} rtol {s['rigid']['scipy_rtol']:g} ({s['rigid']['scipy_error_um']:.2f} um); target {s['target_um']:g} um vs the twin at 10 us"),
         ("  the compliant twin vs that peer", f"{s['ratio_compliant_twin']:.1f}", f"twin {s['compliant']['twin_s']:.3f} s at h = {s['compliant']['twin_step_s'] * 1e3:g} ms ({s['compliant']['twin_error_um']:.2f} um vs its own run at 10 us)"),
         ("reproduce_s", f"{res['reproduce_s']:.1f}", ", ".join(f"{k} {v:.1f}" for k, v in res["reproduce_split_s"].items())),
-        ("sweep_points_per_s 1 / 2 workers", f"{w['workers_1']:.2f} / {w['workers_2']:.2f}", f"ratio {w['ratio']:.2f} (goal >= 1.7)"),
+        ("sweep_points_per_s 1 / 2 workers", f"{w['workers_1']:.2f} / {w['workers_2']:.2f}", f"ratio {w['ratio']:.2f} wall, {w['ratio_steady']:.2f} steady (goal >= 1.8)"),
         ("peak_rss_mb reproduce", f"{r['reproduce']:.0f}", ""),
         ("peak_rss_mb sweep 100 / 1000", f"{r['sweep_100']:.0f} / {r.get('sweep_1000', float('nan')):.0f}",
          f"growth {r.get('sweep_growth_1000_over_100', float('nan')):.2f}"),
