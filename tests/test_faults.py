@@ -152,17 +152,21 @@ def _warning_on_floats(base, tw, events):
     return base
 
 
-@pytest.mark.parametrize("loop", ["arrays", "floats"])
+@pytest.mark.parametrize("loop, chunk", [("arrays", None), ("floats", None), ("arrays", 7), ("floats", 7)])
 @pytest.mark.parametrize("kind", _FATAL_WARNINGS, ids=lambda k: mujoco.mjtWarning(k).name)
 def test_the_fused_servo_loop_runs_through_a_warning_that_is_not_fatal_and_stops_at_a_fatal_one(designs, kind,
-                                                                                               loop, monkeypatch):
+                                                                                               loop, chunk,
+                                                                                               monkeypatch):
     """The plain twin's fused loops (Twin.tick is never called: it would raise here), on arrays (a wrapping
     controller) and on floats (the runtime loop's own step_floats), which look at the fatal counters only
     when some warning counter moved: an inertia warning at tick 10 does not stop them, the fatal warning at
-    tick 50 does, in that tick."""
+    tick 50 does, in that tick. With chunks of 7 ticks the failing tick is inside the eighth chunk: the
+    message's time and last good state are still the undisturbed run's at tick 50."""
     def no_generic_tick(self, u_v):
         raise AssertionError("the generic tick ran: the fused loop was not used")
 
+    if chunk is not None:
+        monkeypatch.setattr(ticks, "_CHUNK", chunk)
     monkeypatch.setattr(Twin, "tick", no_generic_tick)
     p = GantryParams()
     path = build_path(p, "circle", 2.0)
@@ -173,16 +177,27 @@ def test_the_fused_servo_loop_runs_through_a_warning_that_is_not_fatal_and_stops
     else:
         ctrl = _warning_on_floats(base, tw, [(10, mujoco.mjtWarning.mjWARN_INERTIA), (50, kind)])
     with pytest.raises(SimulationError, match=rf"between t = 0\.0500 s and 0\.0510 s \(MuJoCo warning "
-                                              rf"{mujoco.mjtWarning(kind).name}\).*last good state at t = 0\.0500 s"):
+                                              rf"{mujoco.mjtWarning(kind).name}\).*last good state at t = 0\.0500 s"
+                       ) as info:
         run_closed_loop(p, ctrl, path, name="servo-designed", twin=tw)
     assert tw.data.warning[mujoco.mjtWarning.mjWARN_INERTIA].number == 1 and ctrl.calls == 51
+    good = run_closed_loop(p, designs.controller("servo-designed").runtime(p), path, seed=0)
+    th_x, th_y, w_x, w_y = (float(v) for v in re.search(STATE, str(info.value)).groups())
+    np.testing.assert_allclose([th_x, th_y], good.theta_rad[50], rtol=1e-5)
+    np.testing.assert_allclose([w_x, w_y], good.omega_rad_s[50], rtol=1e-5)
 
 
+@pytest.mark.parametrize("chunk", [None, 7])
 @pytest.mark.parametrize("name", ["pole-placement", "servo-designed"])
-def test_the_loop_on_floats_repeats_the_loop_on_arrays_and_the_generic_one_bit_for_bit(designs, name, monkeypatch):
+def test_the_loop_on_floats_repeats_the_loop_on_arrays_and_the_generic_one_bit_for_bit(designs, name, chunk,
+                                                                                      monkeypatch):
     """One run, three loops: the fused one on floats (the runtime controller's step_floats), the fused one
     on arrays (a subclass with its own __call__, which is then what runs) and the generic one (a Twin
-    subclass with its own tick). Encoder noise is on: its stream is drawn alike in all three."""
+    subclass with its own tick). Encoder noise is on: its stream is drawn alike in all three. The fused
+    loops write their logs into the arrays in chunks (4,096 ticks, and 7 here: a path is not a whole
+    number of them)."""
+    if chunk is not None:
+        monkeypatch.setattr(ticks, "_CHUNK", chunk)
     p = GantryParams()
     path = build_path(p, "circle", 2.0)
     calls = {"floats": 0, "call": 0}

@@ -9,12 +9,13 @@ run_ticks(tw, generic, controller, theta_ref_rad, omega_ref_rad_s, state_log, th
   with its own ``read_feedback``/``tick``, calls them;
 - **fused**: the common machine (motor encoders, static friction) with the two inlined;
 - **fused on floats**: the same, for a controller with ``step_floats`` (the runtime state feedback and
-  servo loop): the controller takes and returns plain floats, the references are one list made before the
-  loop, and the feedback and commands are logged as flat lists of floats and written to their arrays after it.
+  servo loop): the controller takes and returns plain floats, the references are flat lists, and the
+  feedback and commands are logged as flat lists of floats.
 
 The fused loops log the state as the bytes of ``qpos`` and ``qvel`` (two ``tobytes`` calls, 0.2 us,
-where ``mj_getState`` into a row costs 0.5-0.7 us through the bindings) and write ``state_log`` after the
-loop; on an error the rows up to the failing tick are written first, so the caller can read them.
+where ``mj_getState`` into a row costs 0.5-0.7 us through the bindings). What is logged in Python is
+written into the arrays every :data:`_CHUNK` ticks and when the loop ends, by an error too: the rows up to
+the failing tick are there for the caller to read.
 """
 
 from __future__ import annotations
@@ -59,8 +60,13 @@ def _generic(tw, controller, theta_ref, omega_ref, state_log, theta_meas, u_dema
         step(u_row)
 
 
+_CHUNK = 4096
+"""Ticks logged in Python (bytes, lists of floats) before they are written into the arrays: the logs of a long
+run (a part program of minutes) stay about 1 MB, and the loop pays one write per chunk."""
+
+
 class _States:
-    """The state at each tick as bytes (qpos then qvel), written into ``state_log``'s rows at the end."""
+    """The state at each tick as bytes (qpos then qvel), written into ``state_log``'s rows chunk by chunk."""
 
     def __init__(self, d: mujoco.MjData, state_log: np.ndarray) -> None:
         self.chunks: list[bytes] = []
@@ -68,10 +74,19 @@ class _States:
         self.qpos, self.qvel = d.qpos.tobytes, d.qvel.tobytes  # live views: MjData's buffers never move
         self.log = state_log
 
-    def write(self) -> None:
+    def write(self, start: int) -> None:
+        """The rows logged since the last write, into ``state_log`` from row ``start``."""
         if self.chunks:
             rows = np.frombuffer(b"".join(self.chunks), dtype=np.float64).reshape(-1, self.log.shape[1])
-            self.log[:len(rows)] = rows
+            self.log[start:start + len(rows)] = rows
+            self.chunks.clear()
+
+
+def _write_pairs(flat: list[float], out: np.ndarray, start: int) -> None:
+    """A flat list of x, y floats into ``out``'s rows from ``start``; the list emptied."""
+    if flat:
+        out[start:start + len(flat) // 2] = np.array(flat).reshape(-1, 2)
+        flat.clear()
 
 
 class _Warnings:
@@ -103,39 +118,44 @@ def _fused_floats(tw, fast, theta_ref, omega_ref, state_log, theta_meas, u_deman
     add_state, qpos, qvel, now, before = states.add, states.qpos, states.qvel, warn.now, warn.before
     meas_log, u_log = [], []  # flat: x, y of each tick (a list of floats converts 2.5 times faster than of tuples)
     add_meas, add_u = meas_log.append, u_log.append
-    refs = iter(np.hstack((theta_ref, omega_ref)).ravel().tolist())
+    refs_all, start = np.hstack((theta_ref, omega_ref)), 0
     try:
-        for r_x, r_y, wr_x, wr_y in zip(refs, refs, refs, refs):
-            add_state(qpos())
-            add_state(qvel())
-            nx = q[iqx] * cx
-            ny = q[iqy] * cy
-            if noisy:
-                if ni >= len(noise):
-                    noise, ni = tw._noise_block(), 0
-                nx += noise[ni]
-                ny += noise[ni + 1]
-                ni += 2
-            mx = round(nx) * rx
-            my = round(ny) * ry
-            add_meas(mx)
-            add_meas(my)
-            ux, uy = fast(mx, my, r_x, r_y, wr_x, wr_y)
-            add_u(ux)
-            add_u(uy)
-            for i in from_x:
-                c[i] = ux
-            for i in from_y:
-                c[i] = uy
-            step(m, d, nstep)
-            if now != before:
-                warn.check(tw, len(u_log) // 2 - 1)
+        for start in range(0, len(refs_all), _CHUNK):
+            refs = iter(refs_all[start:start + _CHUNK].ravel().tolist())
+            for r_x, r_y, wr_x, wr_y in zip(refs, refs, refs, refs):
+                add_state(qpos())
+                add_state(qvel())
+                nx = q[iqx] * cx
+                ny = q[iqy] * cy
+                if noisy:
+                    if ni >= len(noise):
+                        noise, ni = tw._noise_block(), 0
+                    nx += noise[ni]
+                    ny += noise[ni + 1]
+                    ni += 2
+                mx = round(nx) * rx
+                my = round(ny) * ry
+                add_meas(mx)
+                add_meas(my)
+                ux, uy = fast(mx, my, r_x, r_y, wr_x, wr_y)
+                add_u(ux)
+                add_u(uy)
+                for i in from_x:
+                    c[i] = ux
+                for i in from_y:
+                    c[i] = uy
+                step(m, d, nstep)
+                if now != before:
+                    warn.check(tw, start + len(u_log) // 2 - 1)
+            states.write(start)
+            _write_pairs(meas_log, theta_meas, start)
+            _write_pairs(u_log, u_demand, start)
     finally:
         tw._noise, tw._noise_i = noise, ni  # the noise stream goes on from here in the next run
-        tick[0] = max(len(u_log) // 2 - 1, 0)
-        states.write()
-        theta_meas[:len(meas_log) // 2] = np.array(meas_log).reshape(-1, 2)
-        u_demand[:len(u_log) // 2] = np.array(u_log).reshape(-1, 2)
+        tick[0] = start + max(len(u_log) // 2 - 1, 0)  # the tick that failed (lists still hold its chunk)
+        states.write(start)
+        _write_pairs(meas_log, theta_meas, start)
+        _write_pairs(u_log, u_demand, start)
 
 
 def _fused(tw, controller, theta_ref, omega_ref, state_log, theta_meas, u_demand, tick) -> None:
@@ -148,31 +168,36 @@ def _fused(tw, controller, theta_ref, omega_ref, state_log, theta_meas, u_demand
     noisy, noise, ni = tw._noisy, tw._noise, tw._noise_i
     states, warn = _States(d, state_log), _Warnings(tw)
     add_state, qpos, qvel, now, before = states.add, states.qpos, states.qvel, warn.now, warn.before
-    k = 0
+    k = start = 0
+    n = len(theta_ref)
     try:
-        for k, (meas_row, ref_row, wref_row, u_row) in enumerate(zip(theta_meas, theta_ref, omega_ref, u_demand)):
-            add_state(qpos())
-            add_state(qvel())
-            nx = q[iqx] * cx
-            ny = q[iqy] * cy
-            if noisy:
-                if ni >= len(noise):
-                    noise, ni = tw._noise_block(), 0
-                nx += noise[ni]
-                ny += noise[ni + 1]
-                ni += 2
-            meas_row[0] = round(nx) * rx
-            meas_row[1] = round(ny) * ry
-            controller(meas_row, ref_row, wref_row, out=u_row)
-            ux, uy = u_row.tolist()
-            for i in from_x:
-                c[i] = ux
-            for i in from_y:
-                c[i] = uy
-            step(m, d, nstep)
-            if now != before:
-                warn.check(tw, k)
+        for start in range(0, n, _CHUNK):
+            end = start + _CHUNK
+            for k, (meas_row, ref_row, wref_row, u_row) in enumerate(
+                    zip(theta_meas[start:end], theta_ref[start:end], omega_ref[start:end], u_demand[start:end]), start):
+                add_state(qpos())
+                add_state(qvel())
+                nx = q[iqx] * cx
+                ny = q[iqy] * cy
+                if noisy:
+                    if ni >= len(noise):
+                        noise, ni = tw._noise_block(), 0
+                    nx += noise[ni]
+                    ny += noise[ni + 1]
+                    ni += 2
+                meas_row[0] = round(nx) * rx
+                meas_row[1] = round(ny) * ry
+                controller(meas_row, ref_row, wref_row, out=u_row)
+                ux, uy = u_row.tolist()
+                for i in from_x:
+                    c[i] = ux
+                for i in from_y:
+                    c[i] = uy
+                step(m, d, nstep)
+                if now != before:
+                    warn.check(tw, k)
+            states.write(start)
     finally:
         tw._noise, tw._noise_i = noise, ni
         tick[0] = k
-        states.write()
+        states.write(start)
