@@ -210,6 +210,12 @@ def vs_scipy(params, designs, target_um: float = TARGET_UM):
         if rigid:
             entry["scipy_s"] = best["scipy"]
             out["scipy_s"] = best["scipy"]
+            # The trade-off: the peer's time over the twin's at every step it ran, beside that step's error.
+            entry["ratio_by_step"] = {
+                f"{T / n:g}": {"error_um": twin_errors[n],
+                               "ratio": best["scipy"] / _best(lambda n=n: run_one(_with_timestep(p, T / n), des,
+                                                                                  "pole-placement", path), 3)[0]}
+                for n in sorted(twin_errors)}
         out[label] = entry
     out["ratio"] = out["scipy_s"] / out["rigid"]["twin_s"]  # equal model, equal accuracy
     out["ratio_compliant_twin"] = out["scipy_s"] / out["compliant"]["twin_s"]  # the compliant twin vs the rigid peer
@@ -342,6 +348,8 @@ def _table(res) -> None:
         ("closed_loop_vs_limit (goal >= 0.95)", f"{c['ratio']:.2f}", f"median of five ({c['ratios_of_five'][0]:.2f}-{c['ratios_of_five'][-1]:.2f}); {c['closed_loop_steps_per_s']:.3g} vs {c['rollout_steps_per_s']:.3g} steps/s (rollout)"),
         ("  vs a Python mj_step loop", f"{c['ratio_vs_python_mj_step_loop']:.2f}", f"{c['python_mj_step_loop_steps_per_s']:.3g} steps/s"),
         ("vs_scipy rigid (goal >= 10)", f"{s['ratio']:.1f}", f"twin {s['rigid']['twin_s']:.3f} s at h = {s['rigid']['twin_step_s'] * 1e3:g} ms ({s['rigid']['twin_error_um']:.2f} um), SciPy {s['scipy_s']:.3f} s with {s['rigid']['scipy_solver']} rtol {s['rigid']['scipy_rtol']:g} ({s['rigid']['scipy_error_um']:.2f} um); target {s['target_um']:g} um vs the twin at 10 us"),
+        ("vs_scipy rigid by step", "", ", ".join(f"h = {float(h) * 1e3:g} ms: {v['ratio']:.1f}x at {v['error_um']:.2f} um"
+                                                 for h, v in s["rigid"]["ratio_by_step"].items())),
         ("  the compliant twin vs that peer", f"{s['ratio_compliant_twin']:.1f}", f"twin {s['compliant']['twin_s']:.3f} s at h = {s['compliant']['twin_step_s'] * 1e3:g} ms ({s['compliant']['twin_error_um']:.2f} um vs its own run at 10 us)"),
         ("reproduce_s", f"{res['reproduce_s']:.1f}", ", ".join(f"{k} {v:.1f}" for k, v in res["reproduce_split_s"].items())),
         ("sweep_points_per_s 1 / 2 workers", f"{w['workers_1']:.2f} / {w['workers_2']:.2f}", f"ratio {w['ratio']:.2f} wall, {w['ratio_steady']:.2f} steady (goal >= 1.8)"),
