@@ -10,11 +10,13 @@ run of points that asks for the same workers and setup (a tuning's batches).
 
 from __future__ import annotations
 
+import atexit
 import concurrent.futures as cf
 import contextlib
 import multiprocessing
 import os
 import signal
+import sys
 import threading
 import time
 import urllib.parse
@@ -45,12 +47,23 @@ def _exit_with_parent(parent_pid: int, period_s: float = 0.5) -> None:
             os._exit(1)
 
 
+def _exit_at_once() -> None:
+    # The pool's worker has sent every result (its result queue is written synchronously) and is ending:
+    # its output flushed, it leaves without the interpreter's teardown of numpy and MuJoCo (30-40 ms that the
+    # parent's shutdown waits for at the end of every sweep).
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(0)
+
+
 def _worker_init(parent_pid: int, setup: Callable[[], None] | None = None) -> None:
     # Ctrl-C goes to the whole process group: only the parent handles it (it cancels and saves).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     # A worker never renders: MuJoCo, imported after this, skips its GL setup (the look-up of libglfw, 30 ms).
     os.environ.setdefault("MUJOCO_GL", "disable")
     threading.Thread(target=_exit_with_parent, args=(parent_pid,), daemon=True, name="exit-with-parent").start()
+    atexit.register(_exit_at_once)  # the last exit handler registered is the first run
     if setup is not None:  # the caller's own (the twin's: MuJoCo's warnings silenced, its counters read instead)
         setup()
 
