@@ -187,6 +187,44 @@ def test_the_fused_servo_loop_runs_through_a_warning_that_is_not_fatal_and_stops
     np.testing.assert_allclose([w_x, w_y], good.omega_rad_s[50], rtol=1e-5)
 
 
+@pytest.mark.parametrize("loop", ["arrays", "floats"])
+@pytest.mark.parametrize("chunk", [None, 7])
+def test_a_controller_that_raises_in_a_tick_is_reported_at_that_tick_by_either_fused_loop(designs, loop, chunk,
+                                                                                          monkeypatch):
+    """The controller itself raises (a SimulationError, as a loop of its own might) at tick 50, inside a
+    chunk of 7: the message gives that tick's time and the undisturbed run's state there, on both loops."""
+    if chunk is not None:
+        monkeypatch.setattr(ticks, "_CHUNK", chunk)
+    p = GantryParams()
+    path = build_path(p, "circle", 2.0)
+    good = run_closed_loop(p, designs.controller("pole-placement").runtime(p), path, seed=0)
+    base = designs.controller("pole-placement").runtime(p)
+    calls = [0]
+
+    def fail_at_50():
+        calls[0] += 1
+        if calls[0] == 51:
+            raise SimulationError("the controller's own loop failed")
+
+    class RaiseOnFloats(type(base)):
+        def step_floats(self, *args):
+            fail_at_50()
+            return super().step_floats(*args)
+
+    class RaiseOnArrays(type(base)):
+        def __call__(self, *args, **kw):
+            fail_at_50()
+            return super().__call__(*args, **kw)
+
+    base.__class__ = RaiseOnFloats if loop == "floats" else RaiseOnArrays
+    with pytest.raises(SimulationError, match=r"controller's own loop failed; last good state at t = 0\.0500 s"
+                       ) as info:
+        run_closed_loop(p, base, path, name="pole-placement", seed=0)
+    th_x, th_y, w_x, w_y = (float(v) for v in re.search(STATE, str(info.value)).groups())
+    np.testing.assert_allclose([th_x, th_y], good.theta_rad[50], rtol=1e-5)
+    np.testing.assert_allclose([w_x, w_y], good.omega_rad_s[50], rtol=1e-5)
+
+
 @pytest.mark.parametrize("chunk", [None, 7])
 @pytest.mark.parametrize("name", ["pole-placement", "servo-designed"])
 def test_the_loop_on_floats_repeats_the_loop_on_arrays_and_the_generic_one_bit_for_bit(designs, name, chunk,

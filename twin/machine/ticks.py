@@ -35,6 +35,8 @@ def run_ticks(tw, generic: bool, controller, theta_ref_rad: np.ndarray, omega_re
     fast = getattr(controller, "step_floats", None)
     if fast is not None and getattr(type(controller), "_floats_call", None) is not type(controller).__call__:
         fast = None  # a subclass with its own __call__: that is what is called
+    if theta_meas.dtype != np.float64 or u_demand.dtype != np.float64:
+        fast = None  # the arrays loop hands the controller what such a log holds (float32, say), as it always did
     tick = [0]  # the tick being run, for the error
     try:
         if generic:
@@ -146,13 +148,15 @@ def _fused_floats(tw, fast, theta_ref, omega_ref, state_log, theta_meas, u_deman
                     c[i] = uy
                 step(m, d, nstep)
                 if now != before:
-                    warn.check(tw, start + len(u_log) // 2 - 1)
+                    warn.check(tw, start + len(meas_log) // 2 - 1)
             states.write(start)
             _write_pairs(meas_log, theta_meas, start)
             _write_pairs(u_log, u_demand, start)
     finally:
         tw._noise, tw._noise_i = noise, ni  # the noise stream goes on from here in the next run
-        tick[0] = start + max(len(u_log) // 2 - 1, 0)  # the tick that failed (lists still hold its chunk)
+        # The tick that failed: its feedback was logged before the controller was called (the lists still hold
+        # its chunk); the command is logged after, so it does not count a tick whose controller raised.
+        tick[0] = start + max(len(meas_log) // 2 - 1, 0)
         states.write(start)
         _write_pairs(meas_log, theta_meas, start)
         _write_pairs(u_log, u_demand, start)
