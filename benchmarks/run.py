@@ -47,21 +47,24 @@ import tempfile
 import time
 from pathlib import Path
 
-import mujoco
-import numpy as np
-from mujoco import rollout
+# The sweep's spawned workers import this module before anything else (multiprocessing's spawn runs the
+# main module again): what it imports at its top they import too, so it is kept light (no SciPy, no
+# twin.api), and MuJoCo's GL setup, which no benchmark uses, is left out as the twin's own workers do.
+os.environ.setdefault("MUJOCO_GL", "disable")
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+from mujoco import rollout  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-from twin.api import build_path  # noqa: E402
 from twin.loop.closedloop import run_closed_loop  # noqa: E402
 from twin.loop.registry import Design  # noqa: E402
 from twin.loop.results import run_summary  # noqa: E402
-from twin.paper.table1 import reproduce  # noqa: E402
-from twin.api import Machine  # noqa: E402
 from twin.machine.params import GantryParams  # noqa: E402
 from twin.machine.sim import Twin  # noqa: E402
+from twin.paths.spec import build_path  # noqa: E402
 
 
 def run_one(params, designs, name, path, twin=None):
@@ -225,6 +228,9 @@ def vs_scipy(params, designs, target_um: float = TARGET_UM):
 def reproduce_split(params):
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
+        from twin.api import Machine
+        from twin.paper.table1 import reproduce
+
         res = reproduce(Machine(params), seed=0, record_dir=tmp).to_dict()
     total = time.perf_counter() - t0
     return total, res["timing_s"]
