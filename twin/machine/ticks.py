@@ -108,16 +108,21 @@ class _Warnings:
         self.seen[:] = self.counts  # a warning that is not fatal: not looked at again until another comes
 
 
-def _fused_floats(tw, fast, theta_ref, omega_ref, state_log, theta_meas, u_demand, tick) -> None:
-    m, d = tw.model, tw.data
-    q, c = memoryview(d.qpos), memoryview(tw._ctrl_view)  # item access on these: 40 ns, numpy's 70-90
-    iqx, iqy = tw._iqx, tw._iqy
-    cx, cy = tw._fb_counts
-    rx, ry = tw._fb_rad_per_count
-    from_x, from_y, nstep, step = tw._from_x, tw._from_y, tw._nstep, mujoco.mj_step
-    noisy, noise, ni = tw._noisy, tw._noise, tw._noise_i
+def _loop_locals(tw, state_log: np.ndarray) -> tuple:
+    """What both fused loops read per tick, as they hold it in local variables: the model and data, MjData's
+    qpos and ctrl as memoryviews (item access 40 ns, numpy's 70-90), the encoders' indices, counts per rad and
+    rad per count, the actuators each command feeds, the steps per tick and ``mj_step``, the noise stream
+    and where it stands, the state and warning loggers and their bound methods."""
+    d = tw.data
     states, warn = _States(d, state_log), _Warnings(tw)
-    add_state, qpos, qvel, now, before = states.add, states.qpos, states.qvel, warn.now, warn.before
+    return (tw.model, d, memoryview(d.qpos), memoryview(tw._ctrl_view), tw._iqx, tw._iqy, *tw._fb_counts,
+            *tw._fb_rad_per_count, tw._from_x, tw._from_y, tw._nstep, mujoco.mj_step, tw._noisy, tw._noise,
+            tw._noise_i, states, warn, states.add, states.qpos, states.qvel, warn.now, warn.before)
+
+
+def _fused_floats(tw, fast, theta_ref, omega_ref, state_log, theta_meas, u_demand, tick) -> None:
+    (m, d, q, c, iqx, iqy, cx, cy, rx, ry, from_x, from_y, nstep, step, noisy, noise, ni, states, warn,
+     add_state, qpos, qvel, now, before) = _loop_locals(tw, state_log)
     meas_log, u_log = [], []  # flat: x, y of each tick (a list of floats converts 2.5 times faster than of tuples)
     add_meas, add_u = meas_log.append, u_log.append
     refs_all, start = np.hstack((theta_ref, omega_ref)), 0
@@ -125,6 +130,7 @@ def _fused_floats(tw, fast, theta_ref, omega_ref, state_log, theta_meas, u_deman
         for start in range(0, len(refs_all), _CHUNK):
             refs = iter(refs_all[start:start + _CHUNK].ravel().tolist())
             for r_x, r_y, wr_x, wr_y in zip(refs, refs, refs, refs):
+                # The feedback's lines are _fused's too, inlined in both: a call per tick would cost 0.1 us.
                 add_state(qpos())
                 add_state(qvel())
                 nx = q[iqx] * cx
@@ -163,15 +169,8 @@ def _fused_floats(tw, fast, theta_ref, omega_ref, state_log, theta_meas, u_deman
 
 
 def _fused(tw, controller, theta_ref, omega_ref, state_log, theta_meas, u_demand, tick) -> None:
-    m, d = tw.model, tw.data
-    q, c = memoryview(d.qpos), memoryview(tw._ctrl_view)  # item access on these: 40 ns, numpy's 70-90
-    iqx, iqy = tw._iqx, tw._iqy
-    cx, cy = tw._fb_counts
-    rx, ry = tw._fb_rad_per_count
-    from_x, from_y, nstep, step = tw._from_x, tw._from_y, tw._nstep, mujoco.mj_step
-    noisy, noise, ni = tw._noisy, tw._noise, tw._noise_i
-    states, warn = _States(d, state_log), _Warnings(tw)
-    add_state, qpos, qvel, now, before = states.add, states.qpos, states.qvel, warn.now, warn.before
+    (m, d, q, c, iqx, iqy, cx, cy, rx, ry, from_x, from_y, nstep, step, noisy, noise, ni, states, warn,
+     add_state, qpos, qvel, now, before) = _loop_locals(tw, state_log)
     k = start = 0
     n = len(theta_ref)
     try:
